@@ -1,0 +1,103 @@
+"""controller_node: estimated state in, saturated torque out, on a 400 Hz timer.
+
+Parameters: ``robot`` (read-only), ``law``, ``target_deg`` and the gains
+``<group>.<name>`` of :data:`controller_node.settings.GAIN_PARAMETERS`. A set is
+validated as a whole in the on-set callback (rejected with its reason, leaving the
+node as it was) and applied in the post-set callback: the next sample uses it.
+"""
+
+import json
+import sys
+
+import numpy as np
+import rclpy
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, String
+
+from rig import contract
+from rig.robots import ConfigError, load_robot
+from rig.ros_main import run_node
+
+from .settings import GAIN_PARAMETERS, check, describe, regulator
+
+
+class ControllerNode(Node):
+    def __init__(self):
+        super().__init__(contract.CONTROLLER_NODE)
+        robot_name = self.declare_parameter(
+            "robot", "buap_3dof", ParameterDescriptor(description="robot file name", read_only=True)).value
+        self.robot = load_robot(robot_name)
+        n = self.robot["n"]
+        self.declare_parameter("law", "he1", ParameterDescriptor(description="control law"))
+        self.declare_parameter("target_deg", [0.0] * n, ParameterDescriptor(description="q_d [deg]"))
+        for name in GAIN_PARAMETERS:
+            self.declare_parameter(name, [0.0] * n, ParameterDescriptor(description=f"gain {name}, per joint"))
+        self.values = {name: self.get_parameter(name).value for name in ("law", "target_deg", *GAIN_PARAMETERS)}
+        reason = check(self.values, self.robot)
+        if reason:
+            raise ConfigError("parameters of " + self.get_fully_qualified_name(), "-", reason)
+        self.regulator = regulator(self.values, self.robot)
+        self._pending = None
+        self.add_on_set_parameters_callback(self._validate)
+        self.add_post_set_parameters_callback(self._apply)
+
+        qos = contract.rig_qos()
+        self.pub_torque = self.create_publisher(Float64MultiArray, contract.CONTROLLER_TORQUE, qos)
+        self.pub_raw = self.create_publisher(Float64MultiArray, contract.CONTROLLER_TORQUE_RAW, qos)
+        latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.pub_status = self.create_publisher(String, contract.CONTROLLER_STATUS, latched)
+        self.create_subscription(JointState, contract.JOINT_STATES, self._on_state, qos)
+        self.q = self.qd = None
+        self.msg_torque, self.msg_raw = Float64MultiArray(), Float64MultiArray()
+        self.create_timer(self.robot["sample_period_s"], self._on_tick)
+        self._publish_status()
+
+    def _on_state(self, msg):
+        n = self.robot["n"]
+        if len(msg.position) == n and len(msg.velocity) == n:
+            self.q = np.asarray(msg.position, dtype=float)
+            self.qd = np.asarray(msg.velocity, dtype=float)
+
+    def _on_tick(self):
+        if self.q is None:
+            return
+        tau, raw = self.regulator.command(self.q, self.qd)
+        self.msg_torque.data = tau.tolist()
+        self.msg_raw.data = raw.tolist()
+        self.pub_torque.publish(self.msg_torque)
+        self.pub_raw.publish(self.msg_raw)
+
+    def _validate(self, params):
+        proposed = dict(self.values)
+        for p in params:
+            if p.name in proposed:
+                proposed[p.name] = p.value
+        reason = check(proposed, self.robot)
+        if reason:
+            return SetParametersResult(successful=False, reason=reason)
+        self._pending = (proposed, regulator(proposed, self.robot))
+        return SetParametersResult(successful=True)
+
+    def _apply(self, params):
+        if self._pending is None:
+            return
+        old_law = self.values["law"]
+        self.values, self.regulator = self._pending
+        self._pending = None
+        if self.values["law"] != old_law:
+            self.get_logger().info(f"law {old_law} -> {self.values['law']}")
+        self._publish_status()
+
+    def _publish_status(self):
+        self.pub_status.publish(String(data=json.dumps(describe(self.values))))
+
+
+def main(args=None):
+    sys.exit(run_node(ControllerNode, args))
+
+
+if __name__ == "__main__":
+    main()

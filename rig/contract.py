@@ -1,0 +1,89 @@
+"""The rig's topic contract: the one place that spells topic names, QoS and joint names.
+
+Every node, the recorder, the player and the analysis import their names from here;
+nothing else in the project spells a topic name. This module imports nothing of the
+project and no ROS package at import time (the QoS helper imports rclpy lazily), so the
+pure cores and the offline analysis may use it too.
+
+Topics (all absolute unless marked ``~`` = private to the node that publishes it):
+
+========================  ==========================  =========================================
+name                      type                        meaning
+========================  ==========================  =========================================
+``/encoder/counts``       std_msgs/Int32MultiArray    raw encoder counts of sample k (plant)
+``/joint_states``         sensor_msgs/JointState      estimated q [rad], q̇ [rad/s] (estimator)
+``/sim/joint_states``     sensor_msgs/JointState      ground truth q, q̇, effort = applied τ [N·m]
+``~/torque_command``      std_msgs/Float64MultiArray  saturated torque command [N·m] (controller)
+``~/torque_raw``          std_msgs/Float64MultiArray  command before saturation [N·m]
+``~/reference``           sensor_msgs/JointState      q_d [rad] in force (controller)
+``~/status``              std_msgs/String             JSON: law, gains, sample (controller)
+``/clock``                rosgraph_msgs/Clock         simulated time (lockstep only)
+========================  ==========================  =========================================
+"""
+
+from __future__ import annotations
+
+ENCODER_COUNTS = "/encoder/counts"
+JOINT_STATES = "/joint_states"
+TRUE_JOINT_STATES = "/sim/joint_states"
+CLOCK = "/clock"
+PARAMETER_EVENTS = "/parameter_events"
+ROSOUT = "/rosout"
+
+# Private (``~/``) topics of a controller node; the full name is /<namespace>/<node>/<suffix>.
+CONTROLLER_TORQUE = "~/torque_command"
+CONTROLLER_TORQUE_RAW = "~/torque_raw"
+CONTROLLER_REFERENCE = "~/reference"
+CONTROLLER_STATUS = "~/status"
+
+# Default node names (the executables' names, as ``ros2 run dd_rig <name>`` starts them).
+PLANT_NODE = "robot_sim_node"
+ESTIMATOR_NODE = "encoder_node"
+CONTROLLER_NODE = "controller_node"
+
+#: The command topic the plant listens to unless its ``command_topic`` parameter says otherwise.
+DEFAULT_COMMAND_TOPIC = f"/{CONTROLLER_NODE}/torque_command"
+
+TYPES = {
+    ENCODER_COUNTS: "std_msgs/msg/Int32MultiArray",
+    JOINT_STATES: "sensor_msgs/msg/JointState",
+    TRUE_JOINT_STATES: "sensor_msgs/msg/JointState",
+    CLOCK: "rosgraph_msgs/msg/Clock",
+}
+CONTROLLER_TYPES = {
+    CONTROLLER_TORQUE: "std_msgs/msg/Float64MultiArray",
+    CONTROLLER_TORQUE_RAW: "std_msgs/msg/Float64MultiArray",
+    CONTROLLER_REFERENCE: "sensor_msgs/msg/JointState",
+    CONTROLLER_STATUS: "std_msgs/msg/String",
+}
+
+#: Depth of the keep-last history of every rig topic.
+QOS_DEPTH = 10
+
+
+def controller_topic(suffix: str, node_name: str = CONTROLLER_NODE, namespace: str = "/") -> str:
+    """Full name of a controller's private topic, e.g. ``/controller_node/torque_command``."""
+    ns = namespace.rstrip("/")
+    return f"{ns}/{node_name}/{suffix.removeprefix('~/')}"
+
+
+def rig_qos():
+    """QoS of every rig topic: reliable, keep last ``QOS_DEPTH``, volatile."""
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy, DurabilityPolicy
+
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=QOS_DEPTH,
+        reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.VOLATILE,
+    )
+
+
+def stamp_to_ns(stamp) -> int:
+    """builtin_interfaces/Time → integer nanoseconds."""
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def ns_to_stamp(t_ns: int, stamp) -> None:
+    """Fill a builtin_interfaces/Time in place from integer nanoseconds."""
+    stamp.sec, stamp.nanosec = divmod(int(t_ns), 1_000_000_000)

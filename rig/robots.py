@@ -1,0 +1,167 @@
+"""Robot files (``config/robots/<name>.yaml``): the one place for a rig's facts.
+
+Joint names, actuator torque limits, encoder resolutions, joint travel, the nominal
+gravity the controller compensates and the plant's physical parameters. Every node
+reads the same file; this module validates it and names the file and key of any
+problem. It imports nothing of the project and no ROS package.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+from pathlib import Path
+
+import yaml
+
+ROBOTS = ("buap_3dof", "sanchez_2dof")
+
+
+class ConfigError(ValueError):
+    """A malformed configuration; ``str()`` is one line naming the file, the key and the problem."""
+
+    def __init__(self, path, key: str, problem: str):
+        self.path, self.key, self.problem = str(path), key, problem
+        super().__init__(f"{path}: {key}: {problem}")
+
+
+def share_dir() -> Path:
+    """The package's data folder (``config/``, ``description/``).
+
+    Found, in order, through the ament index (a colcon or ``pip install .`` install with
+    ``AMENT_PREFIX_PATH`` set), under ``sys.prefix/share/dd_rig``, or in the source tree.
+    """
+    for prefix in [p for p in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p] + [sys.prefix]:
+        share = Path(prefix) / "share" / "dd_rig"
+        if (share / "config" / "robots").is_dir():
+            return share
+    return Path(__file__).resolve().parent.parent
+
+
+def config_dir() -> Path:
+    return share_dir() / "config"
+
+
+def robot_file(name: str) -> Path:
+    """Path of the robot file of ``name`` (one of :data:`ROBOTS`)."""
+    if name not in ROBOTS:
+        raise ValueError(f"unknown robot {name!r} (known: {', '.join(ROBOTS)})")
+    return config_dir() / "robots" / f"{name}.yaml"
+
+
+def _floats(path, key, value, n=None, positive=False, nonnegative=False):
+    if not isinstance(value, (list, tuple)) or not all(
+        isinstance(v, (int, float)) and not isinstance(v, bool) for v in value
+    ):
+        raise ConfigError(path, key, f"expected a list of numbers, got {value!r}")
+    if n is not None and len(value) != n:
+        raise ConfigError(path, key, f"expected {n} values (one per joint), got {len(value)}")
+    out = [float(v) for v in value]
+    if not all(math.isfinite(v) for v in out):
+        raise ConfigError(path, key, "values must be finite")
+    if positive and not all(v > 0 for v in out):
+        raise ConfigError(path, key, f"values must be > 0, got {out}")
+    if nonnegative and not all(v >= 0 for v in out):
+        raise ConfigError(path, key, f"values must be >= 0, got {out}")
+    return out
+
+
+def _get(path, data, dotted):
+    node = data
+    for part in dotted.split("."):
+        if not isinstance(node, dict) or part not in node:
+            raise ConfigError(path, dotted, "missing")
+        node = node[part]
+    return node
+
+
+def load_robot(name_or_path) -> dict:
+    """Load and validate a robot file; returns a dict with every list as floats.
+
+    Parameters
+    ----------
+    name_or_path : str or Path
+        A robot name (``buap_3dof``, ``sanchez_2dof``) or the path of a robot file.
+
+    Raises
+    ------
+    ConfigError
+        Naming the file, the key and the problem.
+    """
+    path = Path(name_or_path) if str(name_or_path).endswith((".yaml", ".yml")) else robot_file(str(name_or_path))
+    try:
+        data = yaml.safe_load(path.read_text())
+    except OSError as exc:
+        raise ConfigError(path, "-", f"cannot read: {exc.strerror}") from None
+    except yaml.YAMLError as exc:
+        raise ConfigError(path, "-", f"not valid YAML: {str(exc).splitlines()[0]}") from None
+    if not isinstance(data, dict):
+        raise ConfigError(path, "-", "expected a mapping at the top level")
+    model = _get(path, data, "model")
+    if model not in ROBOTS:
+        raise ConfigError(path, "model", f"unknown model {model!r} (known: {', '.join(ROBOTS)})")
+    names = _get(path, data, "joints.names")
+    if not isinstance(names, list) or not all(isinstance(s, str) for s in names) or len(set(names)) != len(names):
+        raise ConfigError(path, "joints.names", "expected a list of distinct joint names")
+    n = len(names)
+    expected_n = {"buap_3dof": 3, "sanchez_2dof": 2}[model]
+    if n != expected_n:
+        raise ConfigError(path, "joints.names", f"model {model} has {expected_n} joints, got {n}")
+    period = _get(path, data, "sample_period_s")
+    if not isinstance(period, (int, float)) or not 0 < period < 1:
+        raise ConfigError(path, "sample_period_s", f"expected a period in (0, 1) s, got {period!r}")
+    j = data["joints"]
+    out = {
+        "path": str(path),
+        "name": data.get("name", model),
+        "model": model,
+        "n": n,
+        "sample_period_s": float(period),
+        "joint_names": list(names),
+        "torque_limit_nm": _floats(path, "joints.torque_limit_nm", _get(path, data, "joints.torque_limit_nm"), n, positive=True),
+        "counts_per_rev": _floats(path, "joints.counts_per_rev", _get(path, data, "joints.counts_per_rev"), n, positive=True),
+        "position_min_deg": _floats(path, "joints.position_min_deg", _get(path, data, "joints.position_min_deg"), n),
+        "position_max_deg": _floats(path, "joints.position_max_deg", _get(path, data, "joints.position_max_deg"), n),
+        "physical": _get(path, data, "physical"),
+    }
+    if not all(float(c).is_integer() for c in out["counts_per_rev"]):
+        raise ConfigError(path, "joints.counts_per_rev", "counts per revolution must be integers")
+    out["counts_per_rev"] = [int(c) for c in out["counts_per_rev"]]
+    if any(lo >= hi for lo, hi in zip(out["position_min_deg"], out["position_max_deg"])):
+        raise ConfigError(path, "joints.position_min_deg", "each minimum must be below its maximum")
+    del j
+    fr = _get(path, data, "friction")
+    out["friction"] = {
+        key: _floats(path, f"friction.{key}", _get(path, data, f"friction.{key}"), n, nonnegative=True)
+        for key in ("viscous_nms_per_rad", "coulomb_nm", "static_nm", "stribeck_velocity_rad_per_s")
+    }
+    del fr
+    if any(s < c for s, c in zip(out["friction"]["static_nm"], out["friction"]["coulomb_nm"])):
+        raise ConfigError(path, "friction.static_nm", "static friction must be >= Coulomb friction")
+    if not all(v > 0 for v in out["friction"]["stribeck_velocity_rad_per_s"]):
+        raise ConfigError(path, "friction.stribeck_velocity_rad_per_s", "values must be > 0")
+    ng = {"buap_3dof": 2, "sanchez_2dof": 1}[model]
+    if "nominal_gravity_nm" in data:
+        out["nominal_gravity_nm"] = _floats(path, "nominal_gravity_nm", data["nominal_gravity_nm"], ng)
+    elif model == "buap_3dof":
+        raise ConfigError(path, "nominal_gravity_nm", "missing")
+    try:
+        from_physical = _implied_gravity(model, out["physical"])
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ConfigError(path, "physical", f"incomplete or malformed ({exc})") from None
+    out.setdefault("nominal_gravity_nm", from_physical)
+    return out
+
+
+def _implied_gravity(model: str, ph: dict) -> list:
+    """Gravity coefficients the physical parameters imply (for files that leave them out)."""
+    if model == "sanchez_2dof":
+        g0, m2, lc2, beta = (float(ph[k]) for k in ("g0_m_per_s2", "m2_kg", "lc2_m", "beta_deg"))
+        return [g0 * m2 * lc2 * math.sin(math.radians(beta))]
+    for key in ("g0_m_per_s2", "l2_m", "l3_m", "m2_kg", "m3_kg", "I1_kgm2"):
+        float(ph[key])
+    for key in ("I2_kgm2", "I3_kgm2"):
+        if len(ph[key]) != 3:
+            raise ValueError(f"{key} needs 3 values")
+    return []

@@ -1,0 +1,117 @@
+"""robot_sim_node: the emulated arm, its amplifiers and its encoder board.
+
+Every sample period (wall timer) it advances the physics by exactly T under the
+latest valid command (zero-order hold) and publishes the encoder counts and the
+ground truth. Until the first command arrives the drives are disabled and the arm
+rests where it is (brake), so a run starts when the controller does.
+
+Parameters: ``robot``, ``substeps``, ``friction_scale`` (read-only);
+``command_topic`` and ``gravity_nm`` (the plant's true gravity coefficients: a
+value other than the robot file's nominal one is a gravity mismatch), settable
+while running.
+"""
+
+import sys
+
+import numpy as np
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rclpy.node import Node
+from rclpy.validate_full_topic_name import validate_full_topic_name
+from rclpy.exceptions import InvalidTopicNameException
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, Int32MultiArray
+
+from rig import contract
+from rig.robots import load_robot
+from rig.ros_main import run_node
+
+from .dynamics import build_model
+from .encoder import quantize
+from .friction import Friction
+from .plant import Plant
+
+
+class RobotSimNode(Node):
+    def __init__(self):
+        super().__init__(contract.PLANT_NODE)
+        ro = dict(read_only=True)
+        name = self.declare_parameter("robot", "buap_3dof", ParameterDescriptor(description="robot file", **ro)).value
+        self.robot = robot = load_robot(name)
+        substeps = self.declare_parameter("substeps", 5, ParameterDescriptor(
+            description="RK4 steps per sample", integer_range=[IntegerRange(from_value=1, to_value=1000)], **ro)).value
+        fscale = self.declare_parameter("friction_scale", 1.0, ParameterDescriptor(
+            description="multiplies every friction torque", floating_point_range=[
+                FloatingPointRange(from_value=0.0, to_value=100.0)], **ro)).value
+        self.declare_parameter("command_topic", contract.DEFAULT_COMMAND_TOPIC,
+                               ParameterDescriptor(description="torque command topic that drives the arm"))
+        model = build_model(robot)
+        self.declare_parameter("gravity_nm", [float(v) for v in model.gravity_nm],
+                               ParameterDescriptor(description="true gravity coefficients [N m]"))
+        model.gravity_nm = np.asarray(self.get_parameter("gravity_nm").value, dtype=float)
+        self.plant = Plant(model, Friction.from_dict(robot["friction"], fscale), robot["torque_limit_nm"],
+                           robot["sample_period_s"], substeps)
+        self.command = np.zeros(robot["n"])
+        self.released = False
+        qos = contract.rig_qos()
+        self.pub_counts = self.create_publisher(Int32MultiArray, contract.ENCODER_COUNTS, qos)
+        self.pub_truth = self.create_publisher(JointState, contract.TRUE_JOINT_STATES, qos)
+        self.sub_command = None
+        self._subscribe(self.get_parameter("command_topic").value)
+        self.msg_counts = Int32MultiArray()
+        self.msg_truth = JointState(name=list(robot["joint_names"]))
+        self.add_on_set_parameters_callback(self._validate)
+        self.add_post_set_parameters_callback(self._apply)
+        self.create_timer(robot["sample_period_s"], self._on_tick)
+
+    def _subscribe(self, topic):
+        if self.sub_command is not None:
+            self.destroy_subscription(self.sub_command)
+        self.sub_command = self.create_subscription(Float64MultiArray, topic, self._on_command, contract.rig_qos())
+
+    def _on_command(self, msg):
+        if len(msg.data) != self.robot["n"]:
+            return
+        self.command = np.asarray(msg.data, dtype=float)
+        self.released = True
+
+    def _on_tick(self):
+        if self.released:
+            self.plant.step(self.command)
+        p = self.plant
+        self.msg_counts.data = quantize(p.q, self.robot["counts_per_rev"]).tolist()
+        self.pub_counts.publish(self.msg_counts)
+        t = self.msg_truth
+        t.header.stamp = self.get_clock().now().to_msg()
+        t.position, t.velocity, t.effort = p.q.tolist(), p.qd.tolist(), p.tau_applied.tolist()
+        self.pub_truth.publish(t)
+
+    def _validate(self, params):
+        for p in params:
+            if p.name == "command_topic":
+                try:
+                    validate_full_topic_name(p.value if p.value.startswith("/") else "/" + p.value)
+                except (InvalidTopicNameException, AttributeError) as exc:
+                    return SetParametersResult(successful=False, reason=f"command_topic: {exc}")
+            if p.name == "gravity_nm":
+                v = p.value
+                if len(v) != len(self.plant.model.gravity_nm) or not all(np.isfinite(v)):
+                    return SetParametersResult(
+                        successful=False,
+                        reason=f"gravity_nm must hold {len(self.plant.model.gravity_nm)} finite numbers")
+        return SetParametersResult(successful=True)
+
+    def _apply(self, params):
+        for p in params:
+            if p.name == "command_topic":
+                self._subscribe(p.value)
+                self.get_logger().info(f"commands now from {p.value}")
+            elif p.name == "gravity_nm":
+                self.plant.model.gravity_nm = np.asarray(p.value, dtype=float)
+
+
+def main(args=None):
+    sys.exit(run_node(RobotSimNode, args))
+
+
+if __name__ == "__main__":
+    main()

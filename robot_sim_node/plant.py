@@ -1,0 +1,181 @@
+"""The emulated plant: actuator saturation, zero-order hold, friction with stiction, RK4.
+
+The caller owns the time base: :meth:`Plant.step` advances the state by exactly one
+sample period ``dt_s`` with the torque held constant (zero-order hold), integrating
+M(q) q̈ = τ − C(q, q̇) q̇ − g(q) − τ_f with fixed-step RK4 over ``substeps`` substeps.
+
+Stick–slip (Karnopp-style, energy-safe):
+
+* A joint whose velocity is exactly 0 is *stuck* while the torque friction must supply
+  to hold it, τ_hold = (τ − C q̇ − g)_i − (M a)_i with a_i = 0, has |τ_hold| ≤ Fs_i.
+  Otherwise it breaks away in the direction of τ_hold.
+* Within a substep, the sliding joints' direction of motion is frozen (no Coulomb
+  chatter inside RK4). When a sliding joint's velocity reaches zero inside a substep,
+  the substep is split at the (linearly interpolated) crossing and the joint's
+  velocity is set to zero by the M-orthogonal projection onto {q̇_i = 0}: a perfectly
+  plastic impulse, which never adds kinetic energy.
+
+Pure numpy, no ROS.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .friction import Friction
+
+#: Splits of one substep at velocity zero-crossings before the remainder is taken whole.
+MAX_SPLITS = 8
+
+
+class Plant:
+    """State and integrator of one arm.
+
+    Parameters
+    ----------
+    model : object
+        A dynamics model (:mod:`dynamics`) with ``n``, ``mass_matrix``, ``coriolis_matrix``
+        and ``gravity``.
+    friction : Friction
+    torque_limit_nm : array_like, shape (n,)
+        The amplifiers' own limits; every command is clamped to ±limit before it acts.
+    dt_s : float
+        Sample period T [s] (one :meth:`step`).
+    substeps : int
+        RK4 steps per sample (h = T / substeps).
+    q0_rad, qd0_rad_per_s : array_like, shape (n,), optional
+        Initial state (default: at rest at home).
+    """
+
+    def __init__(self, model, friction: Friction, torque_limit_nm, dt_s: float, substeps: int = 5,
+                 q0_rad=None, qd0_rad_per_s=None):
+        n = model.n
+        if substeps < 1:
+            raise ValueError("substeps must be >= 1")
+        self.model = model
+        self.friction = friction
+        self.torque_limit_nm = np.asarray(torque_limit_nm, dtype=float)
+        self.dt_s = float(dt_s)
+        self.substeps = int(substeps)
+        self.q = np.zeros(n) if q0_rad is None else np.array(q0_rad, dtype=float)
+        self.qd = np.zeros(n) if qd0_rad_per_s is None else np.array(qd0_rad_per_s, dtype=float)
+        self.tau_applied = np.zeros(n)
+        self.k = 0  # samples taken
+
+    @property
+    def t_s(self) -> float:
+        """Simulated time of the current state [s] (k · T)."""
+        return self.k * self.dt_s
+
+    def clamp(self, tau_nm):
+        """Actuator saturation: τ clipped to ±limit elementwise, shape (n,) [N·m]."""
+        return np.clip(np.asarray(tau_nm, dtype=float), -self.torque_limit_nm, self.torque_limit_nm)
+
+    def step(self, tau_cmd_nm) -> None:
+        """Advance one sample period under the (clamped) command held constant."""
+        tau = self.clamp(tau_cmd_nm)
+        self.tau_applied = tau
+        h = self.dt_s / self.substeps
+        q, qd = self.q, self.qd
+        for _ in range(self.substeps):
+            q, qd = self._substep(q, qd, tau, h)
+        self.q, self.qd = q, qd
+        self.k += 1
+
+    # -- internals -------------------------------------------------------------------------
+
+    def _substep(self, q, qd, tau, h):
+        remaining = h
+        splits = 0
+        while remaining > 0.0:
+            stuck, direction = self._mode(q, qd, tau)
+            q1, qd1 = self._rk4(q, qd, tau, remaining, stuck, direction)
+            crossed = (direction != 0) & (qd1 * direction <= 0.0)
+            taken = remaining
+            if crossed.any():
+                if splits < MAX_SPLITS:
+                    idx = np.flatnonzero(crossed)
+                    theta = qd[idx] / (qd[idx] - qd1[idx])
+                    frac = float(np.clip(theta.min(), 0.0, 1.0))
+                    if 1e-6 < frac < 1.0 - 1e-9:
+                        taken = frac * remaining
+                        q1, qd1 = self._rk4(q, qd, tau, taken, stuck, direction)
+                        crossed = (direction != 0) & (qd1 * direction <= 0.0)
+                        crossed[idx[np.argmin(theta)]] = True
+                    splits += 1
+                qd1 = self._project(q1, qd1, stuck | crossed)
+            q, qd = q1, qd1
+            remaining -= taken
+            if remaining < 1e-15:
+                break
+        return q, qd
+
+    def _mode(self, q, qd, tau):
+        """Stuck set and frozen directions of motion at the start of a (sub)step."""
+        direction = np.sign(qd)
+        stuck = direction == 0
+        if not stuck.any():
+            return stuck, direction
+        fr = self.friction
+        M = self.model.mass_matrix(q)
+        base = tau - self.model.coriolis_matrix(q, qd) @ qd - self.model.gravity(q)
+        while stuck.any():
+            rhs = base - fr.sliding(qd, direction)
+            free = ~stuck
+            a = np.zeros_like(qd)
+            if free.any():
+                a[free] = np.linalg.solve(M[np.ix_(free, free)], rhs[free])
+            hold = rhs - M @ a  # torque friction must supply at the stuck joints
+            excess = np.where(stuck, np.abs(hold) - fr.static_nm, -np.inf)
+            i = int(np.argmax(excess))
+            if excess[i] <= 0.0:
+                break
+            stuck[i] = False
+            direction[i] = 1.0 if hold[i] > 0 else -1.0
+        return stuck, direction
+
+    def _accel(self, q, qd, tau, stuck, direction):
+        M = self.model.mass_matrix(q)
+        rhs = tau - self.model.coriolis_matrix(q, qd) @ qd - self.model.gravity(q) - self.friction.sliding(qd, direction)
+        if not stuck.any():
+            return np.linalg.solve(M, rhs)
+        a = np.zeros_like(qd)
+        free = ~stuck
+        if free.any():
+            a[free] = np.linalg.solve(M[np.ix_(free, free)], rhs[free])
+        return a
+
+    def _rk4(self, q, qd, tau, h, stuck, direction):
+        a1 = self._accel(q, qd, tau, stuck, direction)
+        v2 = qd + 0.5 * h * a1
+        a2 = self._accel(q + 0.5 * h * qd, v2, tau, stuck, direction)
+        v3 = qd + 0.5 * h * a2
+        a3 = self._accel(q + 0.5 * h * v2, v3, tau, stuck, direction)
+        v4 = qd + h * a3
+        a4 = self._accel(q + h * v3, v4, tau, stuck, direction)
+        q1 = q + (h / 6.0) * (qd + 2.0 * v2 + 2.0 * v3 + v4)
+        qd1 = qd + (h / 6.0) * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+        qd1[stuck] = 0.0
+        return q1, qd1
+
+    def _project(self, q, qd, constrained):
+        """M-orthogonal projection of q̇ onto {q̇_i = 0 for i in constrained} (plastic impulse).
+
+        Δq̇ = −M⁻¹ Jᵀ (J M⁻¹ Jᵀ)⁻¹ J q̇ with J the rows of the identity in ``constrained``;
+        the kinetic energy never increases.
+        """
+        idx = np.flatnonzero(constrained)
+        if idx.size == 0:
+            return qd
+        Minv = np.linalg.inv(self.model.mass_matrix(q))
+        G = Minv[:, idx]
+        impulse = np.linalg.solve(G[idx, :], qd[idx])
+        out = qd - G @ impulse
+        out[idx] = 0.0
+        return out
+
+
+def energy(model, q, qd) -> float:
+    """Total mechanical energy ½ q̇ᵀ M q̇ + V(q) [J]."""
+    qd = np.asarray(qd, dtype=float)
+    return 0.5 * float(qd @ model.mass_matrix(q) @ qd) + float(model.potential_energy(q))
