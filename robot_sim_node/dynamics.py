@@ -16,6 +16,21 @@ from dataclasses import dataclass
 import numpy as np
 
 
+class _GravityCoefficients:
+    """``gravity_nm`` (true gravity coefficients, ndarray) kept in step with a float tuple."""
+
+    @property
+    def gravity_nm(self):
+        return np.array(self._g)
+
+    @gravity_nm.setter
+    def gravity_nm(self, value):
+        g = tuple(float(v) for v in value)
+        if len(g) != len(self._implied_shape):
+            raise ValueError(f"expected {len(self._implied_shape)} gravity coefficients, got {len(g)}")
+        self._g = g
+
+
 @dataclass(frozen=True)
 class Buap3DofParams:
     """Physical parameters of the 3-DOF arm (SI units; inertias about the link CoM).
@@ -54,7 +69,7 @@ class Buap3DofParams:
         )
 
 
-class Buap3Dof:
+class Buap3Dof(_GravityCoefficients):
     """The BUAP direct-drive arm: base yaw, shoulder and elbow pitch (MODEL.md §1).
 
     Parameters
@@ -68,13 +83,14 @@ class Buap3Dof:
     """
 
     n = 3
+    _implied_shape = (0, 0)
 
     def __init__(self, params: Buap3DofParams, gravity_nm=None):
         p = params
         self.params = p
         g0 = p.g0_m_per_s2
         implied = ((p.m2_kg * p.lc2_m + p.m3_kg * p.l2_m) * g0, p.m3_kg * p.lc3_m * g0)
-        self.gravity_nm = np.array(implied if gravity_nm is None else gravity_nm, dtype=float)
+        self.gravity_nm = implied if gravity_nm is None else gravity_nm
         I2x, I2y, I2z = p.I2_kgm2
         I3x, I3y, I3z = p.I3_kgm2
         m2, m3, l2, lc2, lc3 = p.m2_kg, p.m3_kg, p.l2_m, p.lc2_m, p.lc3_m
@@ -120,14 +136,54 @@ class Buap3Dof:
 
     def gravity(self, q):
         """Gravity torque g(q) = [0, a s2 + b s23, b s23], shape (3,) [N·m]."""
-        a, b = self.gravity_nm
+        a, b = self._g
         gb = b * math.sin(q[1] + q[2])
         return np.array([0.0, a * math.sin(q[1]) + gb, gb])
 
     def potential_energy(self, q) -> float:
         """V(q) [J] with ∂V/∂q = g(q); zero at home (q = 0)."""
-        a, b = self.gravity_nm
+        a, b = self._g
         return a * (1.0 - math.cos(q[1])) + b * (1.0 - math.cos(q[1] + q[2]))
+
+    def forward_dynamics(self, q, qd, u):
+        """q̈ = M(q)⁻¹ (u − C(q, q̇) q̇ − g(q)) in plain floats (the integrator's hot path).
+
+        Uses the block structure of M (M12 = M13 = 0) and the closed forms
+        (C q̇)1 = 2 q̇1 (h2 q̇2 + h3 q̇3), (C q̇)2 = −h2 q̇1² − β s3 (2 q̇2 q̇3 + q̇3²),
+        (C q̇)3 = −h3 q̇1² + β s3 q̇2²; equal to solving with :meth:`mass_matrix`,
+        :meth:`coriolis_matrix` and :meth:`gravity` (checked by the tests).
+
+        Parameters
+        ----------
+        q, qd, u : sequences of 3 floats
+            Angles [rad], velocities [rad/s], generalised force other than C q̇ + g [N·m].
+
+        Returns
+        -------
+        tuple of 3 floats
+            q̈ [rad/s²].
+        """
+        q2, q3 = q[1], q[2]
+        d1, d2, d3 = qd[0], qd[1], qd[2]
+        s2, c2 = math.sin(q2), math.cos(q2)
+        s23, c23 = math.sin(q2 + q3), math.cos(q2 + q3)
+        s3, c3 = math.sin(q3), math.cos(q3)
+        b = self._beta
+        r = self._l2 * s2 + self._lc3 * s23
+        m11 = (self._I1 + self._a2 * s2 * s2 + self._I2z * c2 * c2 + self._I3x * s23 * s23
+               + self._I3z * c23 * c23 + self._m3 * r * r)
+        m22 = self._m22 + 2.0 * b * c3
+        m23 = self._m23 + b * c3
+        m33 = self._m23
+        h2 = self._h2a * s2 * c2 + self._h3a * s23 * c23 + b * math.sin(2.0 * q2 + q3)
+        h3 = self._h3a * s23 * c23 + b * s2 * c23
+        ga, gb = self._g
+        g3 = gb * s23
+        r1 = u[0] - 2.0 * d1 * (h2 * d2 + h3 * d3)
+        r2 = u[1] + h2 * d1 * d1 + b * s3 * (2.0 * d2 * d3 + d3 * d3) - ga * s2 - g3
+        r3 = u[2] + h3 * d1 * d1 - b * s3 * d2 * d2 - g3
+        det = m22 * m33 - m23 * m23
+        return (r1 / m11, (m33 * r2 - m23 * r3) / det, (m22 * r3 - m23 * r2) / det)
 
 
 @dataclass(frozen=True)
@@ -157,7 +213,7 @@ class Sanchez2DofParams:
         )
 
 
-class Sanchez2Dof:
+class Sanchez2Dof(_GravityCoefficients):
     """The 2-DOF robot of paper 000 (MODEL.md §3), with point masses and link inertias.
 
     With a = l1 cos α − lc2 cos β and B = m2 lc2² sin² β:
@@ -172,6 +228,7 @@ class Sanchez2Dof:
     """
 
     n = 2
+    _implied_shape = (0,)
 
     def __init__(self, params: Sanchez2DofParams, gravity_nm=None):
         p = params
@@ -183,7 +240,7 @@ class Sanchez2Dof:
         self._k12 = p.m2_kg * p.lc2_m * self._a * sb
         self._m22 = p.I2_kgm2 + self._B
         implied = (p.g0_m_per_s2 * p.m2_kg * p.lc2_m * sb,)
-        self.gravity_nm = np.array(implied if gravity_nm is None else gravity_nm, dtype=float)
+        self.gravity_nm = implied if gravity_nm is None else gravity_nm
 
     def mass_matrix(self, q):
         """Inertia matrix M(q), shape (2, 2) [kg·m²]."""
@@ -202,11 +259,23 @@ class Sanchez2Dof:
 
     def gravity(self, q):
         """g(q) = [0, c sin q2], shape (2,) [N·m]."""
-        return np.array([0.0, self.gravity_nm[0] * math.sin(q[1])])
+        return np.array([0.0, self._g[0] * math.sin(q[1])])
 
     def potential_energy(self, q) -> float:
         """V(q) [J], zero at home."""
-        return self.gravity_nm[0] * (1.0 - math.cos(q[1]))
+        return self._g[0] * (1.0 - math.cos(q[1]))
+
+    def forward_dynamics(self, q, qd, u):
+        """q̈ = M⁻¹ (u − C q̇ − g) in plain floats; see :meth:`Buap3Dof.forward_dynamics`."""
+        s2, c2 = math.sin(q[1]), math.cos(q[1])
+        d1, d2 = qd[0], qd[1]
+        bsc = self._B * s2 * c2
+        m11 = self._m11 + self._B * s2 * s2
+        m12 = self._k12 * c2
+        r1 = u[0] - (2.0 * bsc * d1 * d2 - self._k12 * s2 * d2 * d2)
+        r2 = u[1] + bsc * d1 * d1 - self._g[0] * s2
+        det = m11 * self._m22 - m12 * m12
+        return ((self._m22 * r1 - m12 * r2) / det, (m11 * r2 - m12 * r1) / det)
 
 
 def build_model(robot: dict, gravity_nm=None):

@@ -1,14 +1,15 @@
 """robot_sim_node: the emulated arm, its amplifiers and its encoder board.
 
 Every sample period (wall timer) it advances the physics by exactly T under the
-latest valid command (zero-order hold) and publishes the encoder counts and the
-ground truth. Until the first command arrives the drives are disabled and the arm
-rests where it is (brake), so a run starts when the controller does.
+latest valid command (zero-order hold; zero before the first one) and publishes the
+encoder counts and the ground truth.
 
 Parameters: ``robot``, ``substeps``, ``friction_scale`` (read-only);
-``command_topic`` and ``gravity_nm`` (the plant's true gravity coefficients: a
-value other than the robot file's nominal one is a gravity mismatch), settable
-while running.
+``enabled`` (drives on: with false the brake holds the arm where it is and the
+physics does not advance, so ``rig run`` can start the experiment once the graph is
+connected), ``command_topic`` and ``gravity_nm`` (the plant's true gravity
+coefficients: a value other than the robot file's nominal one is a gravity
+mismatch), settable while running.
 """
 
 import sys
@@ -42,6 +43,8 @@ class RobotSimNode(Node):
         fscale = self.declare_parameter("friction_scale", 1.0, ParameterDescriptor(
             description="multiplies every friction torque", floating_point_range=[
                 FloatingPointRange(from_value=0.0, to_value=100.0)], **ro)).value
+        self.declare_parameter("enabled", True, ParameterDescriptor(
+            description="drives enabled; false: brake on, physics paused"))
         self.declare_parameter("command_topic", contract.DEFAULT_COMMAND_TOPIC,
                                ParameterDescriptor(description="torque command topic that drives the arm"))
         model = build_model(robot)
@@ -51,7 +54,7 @@ class RobotSimNode(Node):
         self.plant = Plant(model, Friction.from_dict(robot["friction"], fscale), robot["torque_limit_nm"],
                            robot["sample_period_s"], substeps)
         self.command = np.zeros(robot["n"])
-        self.released = False
+        self.enabled = self.get_parameter("enabled").value
         qos = contract.rig_qos()
         self.pub_counts = self.create_publisher(Int32MultiArray, contract.ENCODER_COUNTS, qos)
         self.pub_truth = self.create_publisher(JointState, contract.TRUE_JOINT_STATES, qos)
@@ -72,10 +75,9 @@ class RobotSimNode(Node):
         if len(msg.data) != self.robot["n"]:
             return
         self.command = np.asarray(msg.data, dtype=float)
-        self.released = True
 
     def _on_tick(self):
-        if self.released:
+        if self.enabled:
             self.plant.step(self.command)
         p = self.plant
         self.msg_counts.data = quantize(p.q, self.robot["counts_per_rev"]).tolist()
@@ -107,6 +109,8 @@ class RobotSimNode(Node):
                 self.get_logger().info(f"commands now from {p.value}")
             elif p.name == "gravity_nm":
                 self.plant.model.gravity_nm = np.asarray(p.value, dtype=float)
+            elif p.name == "enabled":
+                self.enabled = p.value
 
 
 def main(args=None):

@@ -20,6 +20,8 @@ Pure numpy, no ROS.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .friction import Friction
@@ -61,6 +63,9 @@ class Plant:
         self.qd = np.zeros(n) if qd0_rad_per_s is None else np.array(qd0_rad_per_s, dtype=float)
         self.tau_applied = np.zeros(n)
         self.k = 0  # samples taken
+        f = friction
+        self._fr = tuple(zip(*(np.asarray(a, dtype=float).tolist() for a in (
+            f.viscous_nms_per_rad, f.coulomb_nm, f.static_nm, f.stribeck_velocity_rad_per_s))))
 
     @property
     def t_s(self) -> float:
@@ -135,26 +140,43 @@ class Plant:
         return stuck, direction
 
     def _accel(self, q, qd, tau, stuck, direction):
-        M = self.model.mass_matrix(q)
-        rhs = tau - self.model.coriolis_matrix(q, qd) @ qd - self.model.gravity(q) - self.friction.sliding(qd, direction)
-        if not stuck.any():
-            return np.linalg.solve(M, rhs)
-        a = np.zeros_like(qd)
+        """q̈ as a tuple of floats for a frozen mode (stuck set, directions of motion)."""
+        fr = self._fr
+        u = tuple(
+            t - (fv * v + d * (fc + (fs - fc) * math.exp(-(v / vs) ** 2))) if d else t
+            for t, v, d, (fv, fc, fs, vs) in zip(tau, qd, direction, fr)
+        )
+        if not self._any_stuck(stuck):
+            return self.model.forward_dynamics(q, qd, u)
+        qa, qda = np.array(q), np.array(qd)
+        M = self.model.mass_matrix(qa)
+        rhs = np.array(u) - self.model.coriolis_matrix(qa, qda) @ qda - self.model.gravity(qa)
+        a = np.zeros(len(q))
         free = ~stuck
         if free.any():
             a[free] = np.linalg.solve(M[np.ix_(free, free)], rhs[free])
-        return a
+        return tuple(a.tolist())
+
+    @staticmethod
+    def _any_stuck(stuck):
+        return bool(stuck.any())
 
     def _rk4(self, q, qd, tau, h, stuck, direction):
-        a1 = self._accel(q, qd, tau, stuck, direction)
-        v2 = qd + 0.5 * h * a1
-        a2 = self._accel(q + 0.5 * h * qd, v2, tau, stuck, direction)
-        v3 = qd + 0.5 * h * a2
-        a3 = self._accel(q + 0.5 * h * v2, v3, tau, stuck, direction)
-        v4 = qd + h * a3
-        a4 = self._accel(q + h * v3, v4, tau, stuck, direction)
-        q1 = q + (h / 6.0) * (qd + 2.0 * v2 + 2.0 * v3 + v4)
-        qd1 = qd + (h / 6.0) * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+        """One RK4 step of size h [s] in a frozen mode; q, qd, the results: ndarrays (n,)."""
+        q0, v0 = tuple(q.tolist()), tuple(qd.tolist())
+        t = tuple(tau.tolist())
+        d = tuple(direction.tolist())
+        hh = 0.5 * h
+        a1 = self._accel(q0, v0, t, stuck, d)
+        v2 = tuple(v + hh * a for v, a in zip(v0, a1))
+        a2 = self._accel(tuple(x + hh * v for x, v in zip(q0, v0)), v2, t, stuck, d)
+        v3 = tuple(v + hh * a for v, a in zip(v0, a2))
+        a3 = self._accel(tuple(x + hh * v for x, v in zip(q0, v2)), v3, t, stuck, d)
+        v4 = tuple(v + h * a for v, a in zip(v0, a3))
+        a4 = self._accel(tuple(x + h * v for x, v in zip(q0, v3)), v4, t, stuck, d)
+        h6 = h / 6.0
+        q1 = np.array([x + h6 * (w1 + 2.0 * w2 + 2.0 * w3 + w4) for x, w1, w2, w3, w4 in zip(q0, v0, v2, v3, v4)])
+        qd1 = np.array([v + h6 * (b1 + 2.0 * b2 + 2.0 * b3 + b4) for v, b1, b2, b3, b4 in zip(v0, a1, a2, a3, a4)])
         qd1[stuck] = 0.0
         return q1, qd1
 

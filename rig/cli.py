@@ -1,0 +1,46 @@
+"""The ``rig`` command: what ros2 launch / param / bag would do on a full ROS install.
+
+Each subcommand lives in its own module, which exposes ``register(subparsers)``
+(adding its parser and ``set_defaults(func=...)``; ``func(args) -> int``). Modules
+keep heavy imports (rclpy, matplotlib) inside their functions so that ``rig --help``
+stays fast. Errors a user can fix end with one line on stderr and exit code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+#: Modules that add subcommands, in the order ``rig --help`` lists them.
+COMMAND_MODULES = (
+    "rig.launcher",   # run
+    "rig.param",      # param get|set
+)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="rig", description="Run, record and analyse the emulated dd_rig.")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+    for name in COMMAND_MODULES:
+        importlib.import_module(name).register(sub)
+    return parser
+
+
+def main(argv=None) -> int:
+    from .robots import ConfigError
+
+    args = build_parser().parse_args(argv)
+    try:
+        code = args.func(args)
+    except ConfigError as exc:
+        print(f"rig: error: {exc}", file=sys.stderr)
+        code = 2
+    except KeyboardInterrupt:
+        code = 130
+    sys.exit(code)
+
+
+if __name__ == "__main__":
+    main()

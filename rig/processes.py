@@ -1,0 +1,101 @@
+"""Starting and stopping the rig's ROS processes (what ``ros2 launch`` would do).
+
+Every process gets the environment of :func:`ros_env`: localhost-only discovery and
+the run's domain id. Processes are started in their own session so that a Ctrl-C
+on the terminal reaches only ``rig``, which then stops them in order: SIGINT, wait,
+SIGTERM, wait, SIGKILL.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+
+def ros_env(domain_id: int | None = None, base=None) -> dict:
+    """Environment for a rig process: localhost-only discovery, the given domain id."""
+    env = dict(os.environ if base is None else base)
+    if domain_id is not None:
+        env["ROS_DOMAIN_ID"] = str(int(domain_id))
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env.pop("ROS_LOCALHOST_ONLY", None)  # deprecated on Jazzy; the range above replaces it
+    env.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
+    env["PYTHONUNBUFFERED"] = "1"
+    return env
+
+
+def apply_ros_env(domain_id: int | None) -> None:
+    """Set :func:`ros_env` in this process (before ``rclpy.init``)."""
+    os.environ.update(ros_env(domain_id))
+    os.environ.pop("ROS_LOCALHOST_ONLY", None)
+
+
+def executable(name: str) -> str:
+    """Path of a console script: next to this Python first (the venv), then on PATH."""
+    here = Path(sys.executable).parent / name
+    if here.exists():
+        return str(here)
+    found = shutil.which(name)
+    if not found:
+        raise FileNotFoundError(f"executable {name!r} not found (is dd_rig installed?)")
+    return found
+
+
+@dataclass
+class Child:
+    """One started process and what it is called."""
+
+    name: str
+    popen: subprocess.Popen
+    log_path: Path | None = None
+    stopped_by_us: bool = field(default=False)
+
+    def alive(self) -> bool:
+        return self.popen.poll() is None
+
+    def tail(self, lines: int = 5) -> str:
+        if self.log_path is None or not self.log_path.exists():
+            return ""
+        text = self.log_path.read_text(errors="replace").strip().splitlines()
+        return "\n".join(text[-lines:])
+
+
+def start(name: str, argv: list, env: dict, log_dir: Path | None = None) -> Child:
+    """Start ``argv`` as process ``name`` in its own session; output goes to ``log_dir/name.log``."""
+    log_path = None
+    out = subprocess.DEVNULL
+    if log_dir is not None:
+        log_dir.mkdir(parents=True, exist_ok=True)
+        log_path = log_dir / f"{name}.log"
+        out = open(log_path, "wb")
+    popen = subprocess.Popen(argv, env=env, stdout=out, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                             start_new_session=True)
+    if out is not subprocess.DEVNULL:
+        out.close()
+    return Child(name, popen, log_path)
+
+
+def stop(children, sigint_wait_s: float = 5.0, sigterm_wait_s: float = 3.0) -> None:
+    """Stop every child: SIGINT, wait, then SIGTERM, wait, then SIGKILL (whole session)."""
+    for sig, wait_s in ((signal.SIGINT, sigint_wait_s), (signal.SIGTERM, sigterm_wait_s), (signal.SIGKILL, 5.0)):
+        live = [c for c in children if c.alive()]
+        if not live:
+            return
+        for c in live:
+            c.stopped_by_us = True
+            try:
+                os.killpg(c.popen.pid, sig)
+            except ProcessLookupError:
+                pass
+        deadline = time.monotonic() + wait_s
+        for c in live:
+            try:
+                c.popen.wait(timeout=max(0.0, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                pass
