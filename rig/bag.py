@@ -790,11 +790,11 @@ def recover(path, keep_backup: bool = True) -> RecoverReport:
         backup = mcap_path.with_name(mcap_path.name + ".truncated")
         mcap_path.replace(backup)
     (tmp_dir / mcap_path.name).replace(mcap_path)
-    (tmp_dir / METADATA_FILE).replace(bag_dir / METADATA_FILE)
+    if p.is_dir() or meta.is_file():  # a bare .mcap elsewhere gets no metadata.yaml next to it
+        (tmp_dir / METADATA_FILE).replace(meta)
+    else:
+        (tmp_dir / METADATA_FILE).unlink()
     tmp_dir.rmdir()
-    info = writer.metadata()
-    if bag_dir / METADATA_FILE and mcap_path.name != info["relative_file_paths"][0]:  # pragma: no cover
-        pass
     return RecoverReport(bag_dir, True, writer.message_count, {t.name: t.count for t in writer.topics.values()},
                          writer.start_ns or 0, writer.end_ns or 0, backup,
                          f"salvaged up to {type(error).__name__ if error else 'end of file'}")
