@@ -117,15 +117,17 @@ def cmd_run(args) -> int:
 
     log_dir = args.log_dir or Path(tempfile.mkdtemp(prefix="rig_run_"))
     env = ros_env(args.domain_id)
-    overrides = ["-p", f"law:={values['law']}", "-p", f"target_deg:={json.dumps(values['target_deg'])}"]
+    # Node-specific entries of a parameter file beat `-p` overrides, so the run's own
+    # settings go into a second file, which wins over the first.
+    overrides = log_dir / "overrides.yaml"
+    overrides.write_text(json.dumps({
+        contract.PLANT_NODE: {"ros__parameters": {"enabled": False}},
+        contract.CONTROLLER_NODE: {"ros__parameters": {"law": values["law"], "target_deg": values["target_deg"]}},
+    }))
     children = []
     try:
         for node in NODES:
-            argv = [executable(node), "--ros-args", "--params-file", str(cfg_path)]
-            if node == contract.PLANT_NODE:
-                argv += ["-p", "enabled:=false"]
-            if node == contract.CONTROLLER_NODE:
-                argv += overrides
+            argv = [executable(node), "--ros-args", "--params-file", str(cfg_path), "--params-file", str(overrides)]
             children.append(start(node, argv, env, log_dir))
         summary = monitor(children, robot, values, args.duration, args.domain_id)
     finally:

@@ -13,15 +13,23 @@ from .processes import apply_ros_env
 
 
 def register(sub) -> None:
-    p = sub.add_parser("param", help="get or set a parameter of a running node")
-    p.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID of the graph (default: $ROS_DOMAIN_ID)")
-    p.add_argument("--timeout", type=float, default=5.0, help="seconds to wait for the node (default 5)")
+    import argparse
+
+    # The options are accepted before and after the action (`rig param --domain-id 3 get …`
+    # and `rig param get … --domain-id 3`).
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("--domain-id", type=int, default=argparse.SUPPRESS,
+                        help="ROS_DOMAIN_ID of the graph (default: $ROS_DOMAIN_ID)")
+    common.add_argument("--timeout", type=float, default=argparse.SUPPRESS,
+                        help="seconds to wait for the node (default 5)")
+    p = sub.add_parser("param", help="get or set a parameter of a running node", parents=[common])
+    p.set_defaults(domain_id=None, timeout=5.0)
     ps = p.add_subparsers(dest="action", metavar="ACTION")
     ps.required = True
-    g = ps.add_parser("get", help="print a parameter's value")
+    g = ps.add_parser("get", help="print a parameter's value", parents=[common])
     g.add_argument("node")
     g.add_argument("name")
-    s = ps.add_parser("set", help="set a parameter (the node may refuse, with its reason)")
+    s = ps.add_parser("set", help="set a parameter (the node may refuse, with its reason)", parents=[common])
     s.add_argument("node")
     s.add_argument("name")
     s.add_argument("value")

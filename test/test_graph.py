@@ -1,0 +1,105 @@
+"""The node graph in real processes over DDS: regulation, law swaps, rejected
+parameters, and the plant switching between two running controllers."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from rig import contract
+
+pytestmark = pytest.mark.timeout(120)
+
+CMD = contract.DEFAULT_COMMAND_TOPIC
+RAW = contract.controller_topic("torque_raw")
+# With the brake on at home (q = q̇ = 0) toward [45, 45, 90] deg every law's torque is constant:
+HE1_RAW = np.array([12.0, 32.0, 3.2])        # Kp f(45°), Kp f(90°) = Kp to double precision
+PD_RAW = np.array([0.3 * 45, 0.9 * 45, 0.045 * 90])
+
+
+def rig_cli(*args, domain_id, timeout=60):
+    return subprocess.run([sys.executable, "-m", "rig.cli", *args, "--domain-id", str(domain_id)],
+                          capture_output=True, text=True, timeout=timeout)
+
+
+def test_rig_run_regulates_he1_to_within_one_degree(domain_id, tmp_path):
+    out = subprocess.run([sys.executable, "-m", "rig.cli", "run", "--json", "--domain-id", str(domain_id),
+                          "--log-dir", str(tmp_path)], capture_output=True, text=True, timeout=100)
+    assert out.returncode == 0, out.stderr
+    summary = json.loads(out.stdout)
+    assert summary["law"] == "he1" and summary["target_deg"] == [45.0, 45.0, 90.0]
+    assert summary["samples"] == 2000
+    assert all(abs(e) < 1.0 for e in summary["final_error_deg"]), summary
+    assert summary["peak_torque_nm"][1] <= 50.0 and summary["peak_torque_nm"][2] <= 4.0
+
+
+def _raw_torques(graph):
+    got = []
+    graph.node.create_subscription(Float64MultiArray, RAW, lambda m: got.append(np.array(m.data)), contract.rig_qos())
+    return got
+
+
+def test_law_swap_shows_on_the_torque_topic_within_two_samples(graph):
+    graph.start_rig(plant_enabled=False)
+    graph.rclpy_node()
+    raw = _raw_torques(graph)
+    graph.wait(lambda: len(raw) > 5 and np.allclose(raw[-1], HE1_RAW), what="HE1 torques")
+    ok, reason = graph.param_client(contract.CONTROLLER_NODE).set("law", "pd")
+    assert ok, reason
+    seen = len(raw)
+    graph.wait(lambda: len(raw) >= seen + 10, what="torques after the swap")
+    after = raw[seen:]
+    first_pd = next(i for i, t in enumerate(after) if np.allclose(t, PD_RAW))
+    assert first_pd <= 2, f"the swap took {first_pd} samples"
+    assert all(np.allclose(t, PD_RAW) for t in after[first_pd:])
+
+
+@pytest.mark.parametrize("name,value,reason_part", [
+    ("law", "bogus", "known: pd, pd_nocomp, he1, he2, he3, psi"),
+    ("he1.kv_nm", "[-1.0, 0.5, 0.1]", "must be >= 0"),
+    ("target_deg", "[45.0, 45.0, 400.0]", "outside"),
+    ("target_deg", "[45.0, 45.0]", "3 values"),
+    ("target_deg", "fast", "type"),
+])
+def test_rejected_parameter_leaves_law_and_gains_unchanged(graph, name, value, reason_part):
+    graph.start_rig(plant_enabled=False)
+    graph.rclpy_node()
+    raw = _raw_torques(graph)
+    graph.wait(lambda: len(raw) > 5, what="torques")
+    client = graph.param_client(contract.CONTROLLER_NODE)
+    before = {p: client.get(p) for p in ("law", "target_deg", "he1.kv_nm", "he1.kp_nm")}
+    out = rig_cli("param", "set", contract.CONTROLLER_NODE, name, value, domain_id=graph.domain_id)
+    assert out.returncode == 1, out.stdout + out.stderr
+    assert reason_part in out.stderr and "\n" not in out.stderr.strip()
+    assert {p: client.get(p) for p in before} == before
+    seen = len(raw)
+    graph.wait(lambda: len(raw) >= seen + 5, what="torques after the refusal")
+    assert all(np.allclose(t, HE1_RAW) for t in raw[seen:])
+
+
+def test_plant_switches_between_two_running_controllers(graph):
+    graph.start_rig(plant_enabled=True)
+    # A second controller under another name that commands exactly zero torque.
+    zero = ["-p", "law:=pd_nocomp", "-p", "pd.kp_nm_per_deg:=[0.0, 0.0, 0.0]",
+            "-p", "pd.kv_nms_per_deg:=[0.0, 0.0, 0.0]"]
+    graph.start_node(contract.CONTROLLER_NODE, "-r", "__node:=ctrl_b", *zero, name="ctrl_b")
+    graph.rclpy_node()
+    efforts = []
+    graph.node.create_subscription(JointState, contract.TRUE_JOINT_STATES,
+                                   lambda m: efforts.append(np.array(m.effort)), contract.rig_qos())
+    graph.wait(lambda: len(efforts) > 5 and np.any(efforts[-1] != 0), what="the plant driven by controller_node")
+    plant = graph.param_client(contract.PLANT_NODE)
+    ok, reason = plant.set("command_topic", contract.controller_topic("torque_command", "ctrl_b"))
+    assert ok, reason
+    graph.wait(lambda: len(efforts) > 20 and all(np.all(e == 0) for e in efforts[-20:]),
+               what="the plant driven by ctrl_b (zero torque)")
+    ok, reason = plant.set("command_topic", CMD)
+    assert ok, reason
+    graph.wait(lambda: np.any(efforts[-1] != 0), what="the plant driven by controller_node again")
+    ok, reason = plant.set("command_topic", "not a topic!")
+    assert not ok and "command_topic" in reason
+    assert plant.get("command_topic") == CMD
