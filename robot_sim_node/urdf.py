@@ -71,13 +71,13 @@ def urdf_from_robot(robot: dict, velocity_limit_rad_per_s: float = VELOCITY_LIMI
 
     Kinematics (MODEL.md §1), z up, home q = 0 with the arm hanging straight down:
 
-    ========  ==========  =========================  ==========================================
-    joint     axis        origin in parent           child link: CoM, inertia about the CoM
-    ========  ==========  =========================  ==========================================
-    1 base    z (yaw)     (0, 0, 0) in ``base_link``  ``link1``: on the axis, izz = I1
-    2 shoulder y (pitch)  (0, 0, 0) in ``link1``      ``link2``: (0, 0, −lc2), diag(I2x, I2y, I2z)
-    3 elbow   y (pitch)   (0, 0, −l2) in ``link2``    ``link3``: (0, 0, −lc3), diag(I3x, I3y, I3z)
-    ========  ==========  =========================  ==========================================
+    ===========  ===========  ========================  ==========================================
+    joint        axis         origin in parent          child link: CoM, inertia about the CoM
+    ===========  ===========  ========================  ==========================================
+    1 base       z (yaw)      (0, 0, 0), ``base_link``  ``link1``: on the axis, izz = I1
+    2 shoulder   y (pitch)    (0, 0, 0), ``link1``      ``link2``: (0, 0, −lc2), diag(I2x, I2y, I2z)
+    3 elbow      y (pitch)    (0, 0, −l2), ``link2``    ``link3``: (0, 0, −lc3), diag(I3x, I3y, I3z)
+    ===========  ===========  ========================  ==========================================
 
     The shoulder axis meets the base axis at the origin. lc2 < 0 for the nominal set (the
     centre of mass is above the shoulder: a counterweight). A fixed joint ``tool`` puts
