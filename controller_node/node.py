@@ -1,4 +1,7 @@
-"""controller_node: estimated state in, saturated torque out, on a 400 Hz timer.
+"""controller_node: estimated state in, saturated torque out.
+
+``mode: realtime``: on a 400 Hz timer from the latest estimate, as the rig's loop ran.
+``mode: lockstep``: once per estimate, on its arrival (no timer races the state).
 
 Parameters: ``robot`` (read-only), ``law``, ``target_deg`` and the gains
 ``<group>.<name>`` of :data:`controller_node.settings.GAIN_PARAMETERS`. A set is
@@ -19,7 +22,7 @@ from std_msgs.msg import Float64MultiArray, String
 
 from rig import contract
 from rig.robots import ConfigError, load_robot
-from rig.ros_main import run_node
+from rig.ros_main import HoldUntilMatched, run_node
 
 from .settings import GAIN_PARAMETERS, check, describe, regulator
 
@@ -35,6 +38,9 @@ class ControllerNode(Node):
         self.declare_parameter("target_deg", [0.0] * n, ParameterDescriptor(description="q_d [deg]"))
         for name in GAIN_PARAMETERS:
             self.declare_parameter(name, [0.0] * n, ParameterDescriptor(description=f"gain {name}, per joint"))
+        self.lockstep = self.declare_parameter(
+            "mode", "realtime", ParameterDescriptor(description="realtime or lockstep", read_only=True)).value \
+            == "lockstep"
         self.values = {name: self.get_parameter(name).value for name in ("law", "target_deg", *GAIN_PARAMETERS)}
         reason = check(self.values, self.robot)
         if reason:
@@ -52,7 +58,11 @@ class ControllerNode(Node):
         self.create_subscription(JointState, contract.JOINT_STATES, self._on_state, qos)
         self.q = self.qd = None
         self.msg_torque, self.msg_raw = Float64MultiArray(), Float64MultiArray()
-        self.create_timer(self.robot["sample_period_s"], self._on_tick)
+        if self.lockstep:
+            self.out_torque = HoldUntilMatched(self, self.pub_torque)
+        else:
+            self.out_torque = self.pub_torque
+            self.create_timer(self.robot["sample_period_s"], self._on_tick)
         self._publish_status()
 
     def _on_state(self, msg):
@@ -60,6 +70,8 @@ class ControllerNode(Node):
         if len(msg.position) == n and len(msg.velocity) == n:
             self.q = np.asarray(msg.position, dtype=float)
             self.qd = np.asarray(msg.velocity, dtype=float)
+            if self.lockstep:
+                self._on_tick()
 
     def _on_tick(self):
         if self.q is None:
@@ -67,8 +79,8 @@ class ControllerNode(Node):
         tau, raw = self.regulator.command(self.q, self.qd)
         self.msg_torque.data = tau.tolist()
         self.msg_raw.data = raw.tolist()
-        self.pub_torque.publish(self.msg_torque)
         self.pub_raw.publish(self.msg_raw)
+        self.out_torque.publish(self.msg_torque)
 
     def _validate(self, params):
         proposed = dict(self.values)

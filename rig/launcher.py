@@ -24,6 +24,7 @@ from .robots import ConfigError, config_dir, load_robot
 
 DEFAULT_CONFIG = "buap_45_45_90.yaml"
 NODES = (contract.PLANT_NODE, contract.ESTIMATOR_NODE, contract.CONTROLLER_NODE)
+MODES = ("realtime", "lockstep")
 
 
 def register(sub) -> None:
@@ -34,6 +35,13 @@ def register(sub) -> None:
     p.add_argument("--law", help="control law (overrides the config's)")
     p.add_argument("--target", nargs="+", type=float, metavar="DEG", help="target q_d [deg], one per joint")
     p.add_argument("--duration", type=float, default=5.0, help="seconds of simulated time (default 5)")
+    p.add_argument("--mode", choices=MODES, default="realtime",
+                   help="realtime: 400 Hz wall timers (default); lockstep: simulated time, the plant steps "
+                        "when the command for the last sample arrives, as fast as the graph goes")
+    p.add_argument("--rate-factor", type=float, default=0.0,
+                   help="lockstep pacing: at most this many simulated s per wall s (default 0: unpaced)")
+    p.add_argument("--composed", action="store_true",
+                   help="all nodes in one process under one executor (over real topics)")
     p.add_argument("--domain-id", type=int, default=None,
                    help="ROS_DOMAIN_ID of every process (default: $ROS_DOMAIN_ID, else 0)")
     p.add_argument("--log-dir", type=Path, default=None, help="where the nodes' logs go (default: a temp folder)")
@@ -119,17 +127,18 @@ def cmd_run(args) -> int:
     env = ros_env(args.domain_id)
     # Node-specific entries of a parameter file beat `-p` overrides, so the run's own
     # settings go into a second file, which wins over the first.
+    n_samples = int(round(args.duration / robot["sample_period_s"]))
     overrides = log_dir / "overrides.yaml"
-    overrides.write_text(json.dumps({
-        contract.PLANT_NODE: {"ros__parameters": {"enabled": False}},
-        contract.CONTROLLER_NODE: {"ros__parameters": {"law": values["law"], "target_deg": values["target_deg"]}},
-    }))
+    overrides.write_text(json.dumps(run_overrides(values, args.mode, n_samples, args.rate_factor)))
     children = []
     try:
-        for node in NODES:
-            argv = [executable(node), "--ros-args", "--params-file", str(cfg_path), "--params-file", str(overrides)]
-            children.append(start(node, argv, env, log_dir))
-        summary = monitor(children, robot, values, args.duration, args.domain_id)
+        ros_args = ["--ros-args", "--params-file", str(cfg_path), "--params-file", str(overrides)]
+        if args.composed:
+            children.append(start("composed", [sys.executable, "-m", "rig.composed", *ros_args], env, log_dir))
+        else:
+            for node in NODES:
+                children.append(start(node, [executable(node), *ros_args], env, log_dir))
+        summary = monitor(children, robot, values, n_samples, args.mode, args.domain_id)
     finally:
         stop(children)
     if summary.get("error"):
@@ -142,13 +151,26 @@ def cmd_run(args) -> int:
     return 0
 
 
-def monitor(children, robot: dict, values: dict, duration_s: float, domain_id) -> dict:
-    """Wait for the graph, enable the drives, count the run's samples, summarise them.
+def run_overrides(values: dict, mode: str, n_samples: int, rate_factor: float) -> dict:
+    """The second parameter file of a run: its law and target, mode, and sample budget."""
+    sim = {"mode": mode, "use_sim_time": mode == "lockstep"}
+    return {
+        contract.PLANT_NODE: {"ros__parameters": {"enabled": False, "mode": mode, "max_samples": n_samples,
+                                                  "rate_factor": float(rate_factor)}},
+        contract.ESTIMATOR_NODE: {"ros__parameters": dict(sim)},
+        contract.CONTROLLER_NODE: {"ros__parameters": {**sim, "law": values["law"],
+                                                       "target_deg": [float(v) for v in values["target_deg"]]}},
+    }
+
+
+def monitor(children, robot: dict, values: dict, n_samples: int, mode: str, domain_id) -> dict:
+    """Wait for the graph, enable the drives, follow the run to its last sample, summarise it.
 
     Connected means: the monitor sees the counts, estimate and command topics each with
-    their publisher and subscriber, the truth topic with its publisher, and a command
-    has already arrived (the controller is acting on samples). Then the plant's
-    ``enabled`` parameter is set and the next ``duration / T`` truth samples are the run.
+    their publisher and subscriber and the truth topic with its publisher (in realtime
+    also a first command: the controller already acts on the braked samples). Then the
+    plant's ``enabled`` parameter is set; it steps ``n_samples`` times (``max_samples``)
+    and stamps each truth with k·T, so the run ends at the truth stamped n·T.
     """
     import numpy as np
     import rclpy
@@ -159,9 +181,9 @@ def monitor(children, robot: dict, values: dict, duration_s: float, domain_id) -
     from .param import ParamClient
 
     apply_ros_env(domain_id)
-    n_samples = int(round(duration_s / robot["sample_period_s"]))
+    period_ns = round(robot["sample_period_s"] * 1e9)
     target = np.radians(np.asarray(values["target_deg"], dtype=float))
-    state = {"counting": False, "count": 0, "peak": np.zeros(robot["n"]), "last": None, "commands": 0}
+    state = {"count": 0, "peak": np.zeros(robot["n"]), "last": None, "commands": 0}
 
     rclpy.init()
     node = None
@@ -170,16 +192,20 @@ def monitor(children, robot: dict, values: dict, duration_s: float, domain_id) -
         qos = contract.rig_qos()
 
         def on_truth(msg):
-            if not state["counting"] or state["count"] >= n_samples:
+            k = round(contract.stamp_to_ns(msg.header.stamp) / period_ns)
+            if k < 1 or state["last"] is not None:
                 return
-            state["count"] += 1
+            state["count"] += 1  # samples seen (some may be missed under load; the final one is not)
             state["peak"] = np.maximum(state["peak"], np.abs(np.asarray(msg.effort)))
-            state["last"] = np.asarray(msg.position)
+            if k >= n_samples:
+                state["last"] = np.asarray(msg.position)
 
         def on_command(msg):
             state["commands"] += 1
 
-        node.create_subscription(JointState, contract.TRUE_JOINT_STATES, on_truth, qos)
+        deep = contract.rig_qos()
+        deep.depth = 1000  # lockstep runs faster than real time: keep up with bursts
+        node.create_subscription(JointState, contract.TRUE_JOINT_STATES, on_truth, deep)
         node.create_subscription(Float64MultiArray, contract.DEFAULT_COMMAND_TOPIC, on_command, qos)
         executor = SingleThreadedExecutor()
         executor.add_node(node)
@@ -198,7 +224,7 @@ def monitor(children, robot: dict, values: dict, duration_s: float, domain_id) -
                     and node.count_subscribers(contract.JOINT_STATES) >= 1
                     and node.count_publishers(cmd) >= 1 and node.count_subscribers(cmd) >= 2
                     and node.count_publishers(contract.TRUE_JOINT_STATES) >= 1
-                    and state["commands"] > 0)
+                    and (state["commands"] > 0 or mode == "lockstep"))
 
         def spin_until(cond, deadline, what):
             while not cond():
@@ -216,9 +242,9 @@ def monitor(children, robot: dict, values: dict, duration_s: float, domain_id) -
         ok, reason = ParamClient(node, contract.PLANT_NODE, 5.0, executor).set("enabled", True)
         if not ok:
             return {"error": f"the plant refused to enable its drives: {reason}"}
-        state["counting"] = True
-        problem = spin_until(lambda: state["count"] >= n_samples, time.monotonic() + 30.0 + 4.0 * duration_s,
-                             f"{n_samples} samples")
+        problem = spin_until(lambda: state["last"] is not None,
+                             time.monotonic() + 30.0 + 4.0 * n_samples * robot["sample_period_s"],
+                             f"sample {n_samples}")
         if problem:
             return {"error": f"{problem} ({state['count']} of {n_samples} samples)"}
         err_deg = np.degrees(target - state["last"])
@@ -227,7 +253,9 @@ def monitor(children, robot: dict, values: dict, duration_s: float, domain_id) -
             "target_deg": [float(v) for v in values["target_deg"]],
             "final_error_deg": [round(float(v), 6) for v in err_deg],
             "peak_torque_nm": [round(float(v), 6) for v in state["peak"]],
-            "samples": state["count"],
+            "samples": n_samples,
+            "samples_seen": state["count"],
+            "mode": mode,
             "robot": robot["name"],
             "joints": robot["joint_names"],
         }

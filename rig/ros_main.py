@@ -13,16 +13,21 @@ import sys
 
 def run_node(node_factory, args=None) -> int:
     """Create the node with ``node_factory()`` and spin it until shutdown; returns the exit code."""
+    return run_nodes(lambda: [node_factory()], args)
+
+
+def run_nodes(nodes_factory, args=None) -> int:
+    """Create the nodes with ``nodes_factory()`` and spin them under one executor until shutdown."""
     import rclpy
     from rclpy.executors import ExternalShutdownException
 
     from .robots import ConfigError
 
     rclpy.init(args=args)
-    node = None
+    nodes = []
     try:
         try:
-            node = node_factory()
+            nodes = nodes_factory()
         except (ConfigError, ValueError) as exc:
             print(f"error: {exc}", file=sys.stderr)
             return 2
@@ -32,14 +37,40 @@ def run_node(node_factory, args=None) -> int:
         except ImportError:  # pragma: no cover - older rclpy
             from rclpy.executors import SingleThreadedExecutor
             executor = SingleThreadedExecutor()
-        executor.add_node(node)
+        for node in nodes:
+            executor.add_node(node)
         while rclpy.ok():
             executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        if node is not None:
+        for node in nodes:
             node.destroy_node()
         if rclpy.ok():
             rclpy.shutdown()
     return 0
+
+
+class HoldUntilMatched:
+    """Publish through ``publisher`` only once it has a matched subscription (lockstep).
+
+    In lockstep every message is a step of the run: one published before its reader
+    has matched would be lost and stall the graph. ``publish`` holds the latest
+    message until a match exists and a 10 ms wall timer of ``node`` retries.
+    """
+
+    def __init__(self, node, publisher):
+        self.publisher = publisher
+        self.pending = None
+        self._timer = node.create_timer(0.01, self._retry)
+
+    def publish(self, msg) -> None:
+        if self.pending is None and self.publisher.get_subscription_count() > 0:
+            self.publisher.publish(msg)
+        else:
+            self.pending = msg
+
+    def _retry(self) -> None:
+        if self.pending is not None and self.publisher.get_subscription_count() > 0:
+            msg, self.pending = self.pending, None
+            self.publisher.publish(msg)

@@ -1,8 +1,15 @@
 """robot_sim_node: the emulated arm, its amplifiers and its encoder board.
 
-Every sample period (wall timer) it advances the physics by exactly T under the
-latest valid command (zero-order hold; zero before the first one) and publishes the
-encoder counts and the ground truth.
+``mode: realtime`` (default): every sample period (wall timer) it advances the physics
+by exactly T under the latest valid command (zero-order hold; zero before the first
+one) and publishes the encoder counts and the ground truth.
+``mode: lockstep``: it publishes /clock, the truth and the counts of sample k, and steps
+to k+1 only when the command computed from sample k arrives (the chain estimator →
+controller answers every sample with exactly one command), as fast as the graph goes
+or paced by ``rate_factor``. Sample 0 goes out once the drives are enabled and the
+counts and command topics are matched, so no message falls into an unmatched topic.
+The truth is stamped with the simulated time k·T in both modes; after
+``max_samples`` steps (0 = no limit) the plant stops stepping.
 
 Parameters: ``robot``, ``substeps``, ``friction_scale`` (read-only);
 ``enabled`` (drives on: with false the brake holds the arm where it is and the
@@ -13,12 +20,14 @@ mismatch), settable while running.
 """
 
 import sys
+import time
 
 import numpy as np
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
 from rclpy.validate_full_topic_name import validate_full_topic_name
 from rclpy.exceptions import InvalidTopicNameException
+from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, Int32MultiArray
 
@@ -43,6 +52,16 @@ class RobotSimNode(Node):
         fscale = self.declare_parameter("friction_scale", 1.0, ParameterDescriptor(
             description="multiplies every friction torque", floating_point_range=[
                 FloatingPointRange(from_value=0.0, to_value=100.0)], **ro)).value
+        self.mode = self.declare_parameter("mode", "realtime", ParameterDescriptor(
+            description="realtime (wall timer) or lockstep (step on each command)", **ro)).value
+        if self.mode not in ("realtime", "lockstep"):
+            raise ValueError(f"parameter mode: {self.mode!r} is neither realtime nor lockstep")
+        self.rate_factor = self.declare_parameter("rate_factor", 0.0, ParameterDescriptor(
+            description="lockstep pacing: at most this many simulated s per wall s (0: unpaced)",
+            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=1e6)], **ro)).value
+        self.max_samples = self.declare_parameter("max_samples", 0, ParameterDescriptor(
+            description="stop stepping after this many samples (0: never)",
+            integer_range=[IntegerRange(from_value=0, to_value=2**31 - 1)], **ro)).value
         self.declare_parameter("enabled", True, ParameterDescriptor(
             description="drives enabled; false: brake on, physics paused"))
         self.declare_parameter("command_topic", contract.DEFAULT_COMMAND_TOPIC,
@@ -64,7 +83,14 @@ class RobotSimNode(Node):
         self.msg_truth = JointState(name=list(robot["joint_names"]))
         self.add_on_set_parameters_callback(self._validate)
         self.add_post_set_parameters_callback(self._apply)
-        self.create_timer(robot["sample_period_s"], self._on_tick)
+        self.msg_clock = Clock()
+        if self.mode == "realtime":
+            self.create_timer(robot["sample_period_s"], self._on_tick)
+        else:
+            self.pub_clock = self.create_publisher(Clock, contract.CLOCK, qos)
+            self.started = False
+            self._pace = None
+            self._start_timer = self.create_timer(0.02, self._lockstep_start)
 
     def _subscribe(self, topic):
         if self.sub_command is not None:
@@ -75,17 +101,53 @@ class RobotSimNode(Node):
         if len(msg.data) != self.robot["n"]:
             return
         self.command = np.asarray(msg.data, dtype=float)
+        if self.mode == "lockstep" and self.started and self._may_step():
+            self.plant.step(self.command)
+            if self.rate_factor > 0:
+                self._pace_until(self._wall0 + self.plant.t_s / self.rate_factor)
+            else:
+                self._publish_sample()
+
+    def _may_step(self):
+        return self.enabled and (self.max_samples == 0 or self.plant.k < self.max_samples)
 
     def _on_tick(self):
-        if self.enabled:
+        if self._may_step():
             self.plant.step(self.command)
+        self._publish_sample()
+
+    def _publish_sample(self):
         p = self.plant
-        self.msg_counts.data = quantize(p.q, self.robot["counts_per_rev"]).tolist()
-        self.pub_counts.publish(self.msg_counts)
+        t_ns = round(p.k * self.plant.dt_s * 1e9)
+        if self.mode == "lockstep":
+            contract.ns_to_stamp(t_ns, self.msg_clock.clock)
+            self.pub_clock.publish(self.msg_clock)
         t = self.msg_truth
-        t.header.stamp = self.get_clock().now().to_msg()
+        contract.ns_to_stamp(t_ns, t.header.stamp)
         t.position, t.velocity, t.effort = p.q.tolist(), p.qd.tolist(), p.tau_applied.tolist()
         self.pub_truth.publish(t)
+        self.msg_counts.data = quantize(p.q, self.robot["counts_per_rev"]).tolist()
+        self.pub_counts.publish(self.msg_counts)
+
+    def _lockstep_start(self):
+        if self.enabled and self.pub_counts.get_subscription_count() >= 1 \
+                and self.sub_command.get_publisher_count() >= 1:
+            self._start_timer.cancel()
+            self.started = True
+            self._wall0 = time.monotonic()
+            self._publish_sample()
+
+    def _pace_until(self, wall_s):
+        delay = wall_s - time.monotonic()
+        if delay <= 0:
+            self._publish_sample()
+            return
+
+        def fire():
+            self._pace.cancel()
+            self.destroy_timer(self._pace)
+            self._publish_sample()
+        self._pace = self.create_timer(delay, fire)
 
     def _validate(self, params):
         for p in params:
