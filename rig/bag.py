@@ -461,14 +461,14 @@ def _is_complete_mcap(path: Path) -> bool:
         size = path.stat().st_size
         with open(path, "rb") as f:
             head = f.read(8)
+            if head != MCAP_MAGIC:
+                raise BagError(f"{path}: not an MCAP file")
             if size < 16:
                 return False
             f.seek(-8, os.SEEK_END)
             tail = f.read(8)
     except OSError as exc:
         raise BagError(f"{path}: cannot read: {exc.strerror}") from None
-    if head != MCAP_MAGIC:
-        raise BagError(f"{path}: not an MCAP file")
     return tail == MCAP_MAGIC
 
 
@@ -797,4 +797,98 @@ def recover(path, keep_backup: bool = True) -> RecoverReport:
     tmp_dir.rmdir()
     return RecoverReport(bag_dir, True, writer.message_count, {t.name: t.count for t in writer.topics.values()},
                          writer.start_ns or 0, writer.end_ns or 0, backup,
-                         f"salvaged up to {type(error).__name__ if error else 'end of file'}")
+                         "kept every complete record; the file was cut off after them" if error
+                         else "the file had no summary; every record kept")
+
+
+# --------------------------------------------------------------------------------------
+# Serialising without rclpy (synthetic bags, batch runs)
+# --------------------------------------------------------------------------------------
+
+class Serializer:
+    """CDR-encode plain values (dicts, lists, numbers) of any type with a local definition.
+
+    Pure Python (mcap_ros2's encoder on the rosbag2 definition text); the padding is
+    clean zeros, unlike ``rclpy.serialization.serialize_message`` after an empty trailing
+    array, and the length a multiple of 4 (what a raw subscription receives from DDS).
+    """
+
+    def __init__(self):
+        self._encoders = {}
+
+    def __call__(self, type_name: str, value) -> bytes:
+        type_name = normalize_type(type_name)
+        enc = self._encoders.get(type_name)
+        if enc is None:
+            from mcap_ros2._dynamic import serialize_dynamic
+
+            encoding, text = message_definition(type_name)
+            if encoding != "ros2msg":
+                raise BagError(f"no message definition for {type_name}: cannot encode it")
+            enc = self._encoders[type_name] = serialize_dynamic(type_name, text)[type_name]
+        data = enc(value)
+        # Padded to a multiple of 4 with zeros, as a DDS reader hands the bytes to rosbag2.
+        return data + b"\0" * (-len(data) % 4)
+
+
+def _stamp(t_ns: int) -> dict:
+    sec, nanosec = divmod(int(t_ns), 1_000_000_000)
+    return {"sec": sec, "nanosec": nanosec}
+
+
+def joint_state(t_ns: int, names, position=(), velocity=(), effort=()) -> dict:
+    """A sensor_msgs/JointState as plain values (for :class:`Serializer`)."""
+    return {"header": {"stamp": _stamp(t_ns), "frame_id": ""}, "name": list(names),
+            "position": [float(v) for v in position], "velocity": [float(v) for v in velocity],
+            "effort": [float(v) for v in effort]}
+
+
+def float64_array(values) -> dict:
+    return {"layout": {"dim": [], "data_offset": 0}, "data": [float(v) for v in values]}
+
+
+def write_result(result, path, start_ns: int = 0) -> str:
+    """Write a batch-engine run (:class:`rig.batch.Result`) as the bag a lockstep graph run records.
+
+    Per sample k (log time = header stamp = ``start_ns + k·T``): ``/clock``,
+    ``/encoder/counts``, ``/sim/joint_states`` (q_k, q̇_k, effort = the torque applied
+    over the previous period, 0 at k = 0), ``/joint_states`` (the estimate), the
+    controller's ``torque_command`` and ``torque_raw``; one ``status`` at k = 0; and a
+    last ``/sim/joint_states`` with the state at t = N·T. Returns the bag path.
+    """
+    from . import contract
+
+    ser = Serializer()
+    T_ns = int(round(result.period_s * 1e9))
+    names = list(result.joint_names)
+    status_topic = contract.controller_topic(contract.CONTROLLER_STATUS)
+    torque_topic = contract.controller_topic(contract.CONTROLLER_TORQUE)
+    raw_topic = contract.controller_topic(contract.CONTROLLER_TORQUE_RAW)
+    latched = [qos_dict(depth=1, durability="transient_local")]
+    with BagWriter(path) as w:
+        w.add_topic(contract.CLOCK, contract.TYPES[contract.CLOCK])
+        for topic in (contract.ENCODER_COUNTS, contract.TRUE_JOINT_STATES, contract.JOINT_STATES):
+            w.add_topic(topic, contract.TYPES[topic])
+        w.add_topic(torque_topic, contract.CONTROLLER_TYPES[contract.CONTROLLER_TORQUE])
+        w.add_topic(raw_topic, contract.CONTROLLER_TYPES[contract.CONTROLLER_TORQUE_RAW])
+        w.add_topic(status_topic, contract.CONTROLLER_TYPES[contract.CONTROLLER_STATUS], latched)
+        status = {"law": result.law, "target_deg": [float(v) for v in result.target_deg], "gains": result.gains}
+        w.write(status_topic, start_ns, ser("std_msgs/msg/String", {"data": json.dumps(status)}))
+        n = len(result.t)
+        zero = [0.0] * len(names)
+        for k in range(n + 1):
+            t = start_ns + k * T_ns
+            w.write(contract.CLOCK, t, ser("rosgraph_msgs/msg/Clock", {"clock": _stamp(t)}))
+            if k == n:
+                w.write(contract.TRUE_JOINT_STATES, t, ser("sensor_msgs/msg/JointState", joint_state(
+                    t, names, result.q_final, result.qd_final, result.tau_applied[k - 1])))
+                break
+            w.write(contract.ENCODER_COUNTS, t, ser("std_msgs/msg/Int32MultiArray", {
+                "layout": {"dim": [], "data_offset": 0}, "data": [int(c) for c in result.counts[k]]}))
+            w.write(contract.TRUE_JOINT_STATES, t, ser("sensor_msgs/msg/JointState", joint_state(
+                t, names, result.q[k], result.qd[k], result.tau_applied[k - 1] if k else zero)))
+            w.write(contract.JOINT_STATES, t, ser("sensor_msgs/msg/JointState", joint_state(
+                t, names, result.q_est[k], result.qd_est[k])))
+            w.write(torque_topic, t, ser("std_msgs/msg/Float64MultiArray", float64_array(result.tau_cmd[k])))
+            w.write(raw_topic, t, ser("std_msgs/msg/Float64MultiArray", float64_array(result.tau_raw[k])))
+    return str(path)
