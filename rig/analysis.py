@@ -40,7 +40,8 @@ Indices (per run, i.e. the window, and per segment)
 - ``settling_time_s``: per joint, the time from the start after which q stays within
   ±2 % of the step (from q at the start to its final value, the mean over the last
   0.1 s; at least ±0.01 deg); ``null`` if it has not settled before the end.
-- ``overshoot_pct``: per joint, how far q goes past its final value, in % of the step;
+- ``overshoot_pct``: per joint, how far q goes past its final value before the last
+  0.1 s (which defines that value), in % of the step;
   ``overshoot_deg``: how far past the target q_d, in degrees (0 when it does not).
 - ``peak_torque_nm``: max |applied torque| per joint; ``saturation_fraction``: the
   fraction of samples with |applied| ≥ limit·(1 − 1e-9), the limits of the robot file
@@ -335,13 +336,14 @@ def _settling(t, q, q_final, a: float) -> list:
     return out
 
 
-def _overshoot(q, q_final, qd) -> tuple[list, list]:
+def _overshoot(q, q_final, qd, before_tail) -> tuple[list, list]:
     pct, deg = [], []
     q_start = q[0]
+    head = q[before_tail] if before_tail.any() else q
     for j in range(q.shape[1]):
         step = q_final[j] - q_start[j]
         s = 1.0 if step >= 0 else -1.0
-        past_final = float(np.max(s * (q[:, j] - q_final[j])))
+        past_final = float(np.max(s * (head[:, j] - q_final[j])))
         pct.append(max(0.0, past_final) / abs(step) * 100.0 if abs(step) > 1e-9 else 0.0)
         sd = 1.0 if qd[j] - q_start[j] >= 0 else -1.0
         deg.append(max(0.0, float(np.max(sd * (q[:, j] - qd[j])))))
@@ -375,7 +377,7 @@ def window_indices(run: Run, sel: np.ndarray, rule: str = "trapezoid") -> dict:
     q_final = window_mean(t, q, tail_a, b)
     limits = np.asarray(run.robot["torque_limit_nm"], dtype=float)
     finite = np.isfinite(tau)
-    pct, deg = _overshoot(q, q_final, qd[-1])
+    pct, deg = _overshoot(q, q_final, qd[-1], t < tail_a - 1e-12)
     sat = np.where(finite, np.abs(tau) >= limits * (1 - SATURATION_TOL), False)
     return {
         "t_start_s": a, "t_end_s": b, "samples": int(len(t)),
@@ -405,7 +407,11 @@ def _velocity_error(run: Run, a: float, b: float) -> dict | None:
         err[ok] = np.max(np.abs(run.est_q_deg[ok] - run.q_deg[c[ok]]), axis=1)
         better = err < best_err
         best[better], best_err[better] = c[better], err[better]
-    ok = best >= 0
+    ok = (best >= 0) & (j >= 0)  # estimates received before the first analysed truth sample are not matched
+    _, first = np.unique(np.where(ok, best, -1), return_index=True)
+    once = np.zeros(len(best), dtype=bool)
+    once[first] = True
+    ok &= once  # one estimate per truth sample
     if ok.any():
         t_true = run.t[best[ok]]
         inwin = (t_true >= a - 1e-12) & (t_true <= b + 1e-12)
@@ -564,6 +570,7 @@ def write_csv(run: Run, path, window=None) -> int:
                 c = min(cands, key=lambda c: np.max(np.abs(run.est_q_deg[k] - run.q_deg[c])))
                 est_v[c] = run.est_v_deg[k]
     rows = 0
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
     with open(path, "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(["t_s", "segment", "law", "joint", "q_deg", "q_d_deg", "error_deg", "velocity_deg_s",
@@ -582,7 +589,8 @@ def write_csv(run: Run, path, window=None) -> int:
 
 def write_plots(run: Run, result: dict, out_dir) -> list[str]:
     """PNGs like the paper's figures: per segment the position errors and the applied torques of
-    each joint; a bar chart of the performance index. Returns the files written."""
+    each joint (and of the whole run, with the switches marked, when there are several
+    segments); a bar chart of the performance index. Returns the files written."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -594,16 +602,12 @@ def write_plots(run: Run, result: dict, out_dir) -> list[str]:
     n = len(run.joint_names)
     limits = run.robot["torque_limit_nm"]
     w0, w1 = result["window_s"]
-    for seg in result["segments"]:
-        if seg.get("samples", 0) < 2:
-            continue
-        k = seg["index"]
-        sid = list(dict.fromkeys(int(s) for s in run.segment[(run.t >= w0 - 1e-12) & (run.t <= w1 + 1e-12)]))[k]
-        m = (run.segment == sid) & (run.t >= w0 - 1e-12) & (run.t <= w1 + 1e-12)
+    inwin = (run.t >= w0 - 1e-12) & (run.t <= w1 + 1e-12)
+    seg_ids = list(dict.fromkeys(int(s) for s in run.segment[inwin]))
+
+    def figure(m, info, title, stem, switches=()):
         t = run.t[m]
         e = run.qd_deg[m] - run.q_deg[m]
-        title = (f"{Path(run.path).name} — segment {k}: {seg['law']}, q_d = "
-                 f"{_fmt(seg['target_deg'], '{:g}')} deg")
         for kind in ("errors", "torques"):
             fig, axes = plt.subplots(n, 1, sharex=True, figsize=(8, 2.2 * n + 0.6), squeeze=False)
             for j in range(n):
@@ -612,42 +616,57 @@ def write_plots(run: Run, result: dict, out_dir) -> list[str]:
                     ax.plot(t, e[:, j], lw=1.2)
                     ax.axhline(0.0, color="0.6", lw=0.8)
                     ax.set_ylabel(f"q̃{j + 1} [deg]")
-                    ax.text(0.99, 0.92, f"{run.joint_names[j]}: steady {seg['steady_error_deg'][j]:.4g} deg",
+                    ax.text(0.99, 0.92, f"{run.joint_names[j]}: steady {info['steady_error_deg'][j]:.4g} deg",
                             transform=ax.transAxes, ha="right", va="top", fontsize=8)
                 else:
                     ax.plot(t, run.tau[m][:, j], lw=1.0, color="C3")
-                    for s in (1, -1):
-                        ax.axhline(s * limits[j], color="0.5", lw=0.8, ls="--")
+                    for sign in (1, -1):
+                        ax.axhline(sign * limits[j], color="0.5", lw=0.8, ls="--")
                     ax.set_ylabel(f"τ{j + 1} [N·m]")
-                    ax.text(0.99, 0.92, f"{run.joint_names[j]}: peak {seg['peak_torque_nm'][j]:.3g} N·m, "
-                            f"saturated {100 * seg['saturation_fraction'][j]:.1f} %",
+                    ax.text(0.99, 0.92, f"{run.joint_names[j]}: peak {info['peak_torque_nm'][j]:.3g} N·m, "
+                            f"saturated {100 * info['saturation_fraction'][j]:.1f} %",
                             transform=ax.transAxes, ha="right", va="top", fontsize=8)
+                for sw in switches:
+                    ax.axvline(sw["t_s"], color="C2", lw=0.9, ls=":")
                 ax.grid(alpha=0.3)
+            for sw in switches:
+                axes[0, 0].annotate(f"{sw['from']}→{sw['to']}", (sw["t_s"], 1.0), xycoords=("data", "axes fraction"),
+                                    ha="left", va="bottom", fontsize=7, color="C2")
             axes[-1, 0].set_xlabel("t [s]")
             fig.suptitle(("Position errors" if kind == "errors" else "Applied torques") + "\n" + title, fontsize=9)
             fig.tight_layout()
-            path = out_dir / f"segment{k}_{seg['law']}_{kind}.png"
+            path = out_dir / f"{stem}_{kind}.png"
             fig.savefig(path, dpi=110)
             plt.close(fig)
             files.append(str(path))
-    # Performance index bars.
+
+    if len(seg_ids) > 1:
+        figure(inwin, result, f"{Path(run.path).name} — whole run: {result['law']}", "run", result["switches"])
+    for seg in result["segments"]:
+        if seg.get("samples", 0) < 2:
+            continue
+        k = seg["index"]
+        m = (run.segment == seg_ids[k]) & inwin
+        figure(m, seg, f"{Path(run.path).name} — segment {k}: {seg['law']}, q_d = "
+               f"{_fmt(seg['target_deg'], '{:g}')} deg", f"segment{k}_{seg['law']}")
+    # Performance index bars: the run and each segment, L² over all of it and over its last second.
     segs = [s for s in result["segments"] if "l2_deg" in s]
     labels = ["run"] + ([f"{s['index']}: {s['law']}" for s in segs] if len(segs) > 1 else [])
-    run_vals = [result["l2_deg"]] + ([s["l2_deg"] for s in segs] if len(segs) > 1 else [])
-    last_vals = [result["l2_last_1s_deg"]] + ([s["l2_last_1s_deg"] for s in segs] if len(segs) > 1 else [])
-    fig, ax = plt.subplots(figsize=(max(4.5, 1.4 * len(labels) + 2), 3.6))
+    panels = [("l2_deg", "L²[q̃] over the run/segment"), ("l2_last_1s_deg", "L²[q̃] over its last 1 s")]
+    fig, axes = plt.subplots(1, 2, figsize=(max(6.5, 1.6 * len(labels) + 4), 3.6))
     x = np.arange(len(labels))
-    b1 = ax.bar(x - 0.2, run_vals, 0.4, label="L² over the run")
-    b2 = ax.bar(x + 0.2, last_vals, 0.4, label="L² over its last 1 s")
-    for bars in (b1, b2):
+    for ax, (key, title) in zip(axes, panels):
+        vals = [result[key]] + ([s[key] for s in segs] if len(segs) > 1 else [])
+        bars = ax.bar(x, vals, 0.6, color=["C0"] + ["C1"] * (len(vals) - 1))
         for bar in bars:
-            ax.annotate(f"{bar.get_height():.3g}", (bar.get_x() + bar.get_width() / 2, bar.get_height()),
+            ax.annotate(f"{bar.get_height():.4g}", (bar.get_x() + bar.get_width() / 2, bar.get_height()),
                         ha="center", va="bottom", fontsize=8)
-    ax.set_xticks(x, labels)
-    ax.set_ylabel("L²[q̃] [deg]")
-    ax.set_title(f"Performance index — {Path(run.path).name} ({result['law']})", fontsize=9)
-    ax.legend(fontsize=8)
-    ax.grid(axis="y", alpha=0.3)
+        ax.set_xticks(x, labels)
+        ax.set_ylabel("[deg]")
+        ax.set_title(title, fontsize=9)
+        ax.margins(y=0.15)
+        ax.grid(axis="y", alpha=0.3)
+    fig.suptitle(f"Performance index — {Path(run.path).name} ({result['law']})", fontsize=9)
     fig.tight_layout()
     path = out_dir / "performance_index.png"
     fig.savefig(path, dpi=110)
