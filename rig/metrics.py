@@ -42,9 +42,16 @@ def steady_error_deg(error_deg, period_s: float, tail_s: float = STEADY_TAIL_S):
 
 
 def indices(error_deg, period_s: float) -> dict:
-    """The paper's three indices of one run: L² 0–5 s, L² 4–5 s, steady error."""
+    """The paper's three indices of one run: L² 0–5 s, L² 4–5 s (None where the run is
+    too short for the window), steady error."""
+    def maybe(window_s):
+        try:
+            return l2_deg(error_deg, period_s, *window_s)
+        except ValueError:
+            return None
+
     return {
-        "l2_0_5_deg": l2_deg(error_deg, period_s, *TRANSIENT_WINDOW_S),
-        "l2_4_5_deg": l2_deg(error_deg, period_s, *STATIONARY_WINDOW_S),
+        "l2_0_5_deg": maybe(TRANSIENT_WINDOW_S),
+        "l2_4_5_deg": maybe(STATIONARY_WINDOW_S),
         "steady_error_deg": [float(v) for v in steady_error_deg(error_deg, period_s)],
     }
