@@ -49,7 +49,9 @@ Indices (per run, i.e. the window, and per segment)
 - ``sample_period``: statistics of the actual period (ms) of the truth stamps and of
   the log times of the main topics.
 - ``velocity_error``: the estimate (``/joint_states``) against the truth, each estimate
-  matched to the truth sample of the same encoder reading (deg/s).
+  matched to the truth sample of the same encoder reading (:func:`match_estimates`), in
+  deg/s; ``matched`` of ``estimates`` (an estimate after a stall of the estimator, which
+  divides several samples' motion by one period, is part of the error it measures).
 """
 
 from __future__ import annotations
@@ -72,6 +74,10 @@ STEADY_TAIL_S = 0.1
 LAST_S = 1.0
 SATURATION_TOL = 1e-9
 RULES = ("trapezoid", "riemann")
+#: An estimate is matched to a truth sample received within this many samples of it ...
+MATCH_SPAN = 5
+#: ... whose position it reads to within this [deg] (an encoder count is ~1e-4 deg).
+MATCH_TOL_DEG = 0.01
 
 
 class AnalysisError(BagError):
@@ -393,37 +399,49 @@ def window_indices(run: Run, sel: np.ndarray, rule: str = "trapezoid") -> dict:
     }
 
 
-def _velocity_error(run: Run, a: float, b: float) -> dict | None:
+def match_estimates(run: Run):
+    """Pairs (estimate index, truth index): each estimate with the truth sample of the same
+    encoder reading — among the truth samples received within ±MATCH_SPAN of it (log time),
+    the one whose position is closest, if within MATCH_TOL_DEG; one estimate per sample."""
     if run.est_log_ns is None or not len(run.est_log_ns):
-        return None
+        return np.array([], dtype=int), np.array([], dtype=int)
     j = np.searchsorted(run.log_ns, run.est_log_ns, side="right") - 1
     N = len(run.log_ns)
     best = np.full(len(j), -1)
     best_err = np.full(len(j), np.inf)
-    for off in (-1, 0, 1):
+    for off in range(-MATCH_SPAN, MATCH_SPAN + 1):
         c = j + off
         ok = (c >= 0) & (c < N)
         err = np.full(len(j), np.inf)
         err[ok] = np.max(np.abs(run.est_q_deg[ok] - run.q_deg[c[ok]]), axis=1)
         better = err < best_err
         best[better], best_err[better] = c[better], err[better]
-    ok = (best >= 0) & (j >= 0)  # estimates received before the first analysed truth sample are not matched
+    # Estimates received before the first analysed truth sample are not matched.
+    ok = (best >= 0) & (j >= 0) & (best_err <= MATCH_TOL_DEG)
     _, first = np.unique(np.where(ok, best, -1), return_index=True)
     once = np.zeros(len(best), dtype=bool)
     once[first] = True
-    ok &= once  # one estimate per truth sample
-    if ok.any():
-        t_true = run.t[best[ok]]
-        inwin = (t_true >= a - 1e-12) & (t_true <= b + 1e-12)
-        idx_est = np.flatnonzero(ok)[inwin]
-        idx_true = best[ok][inwin]
-    else:
-        idx_est = idx_true = np.array([], dtype=int)
+    ok &= once
+    return np.flatnonzero(ok), best[ok]
+
+
+def _velocity_error(run: Run, a: float, b: float) -> dict | None:
+    idx_est, idx_true = match_estimates(run)
     if not len(idx_est):
         return None
+    t_true = run.t[idx_true]
+    inwin = (t_true >= a - 1e-12) & (t_true <= b + 1e-12)
+    idx_est, idx_true = idx_est[inwin], idx_true[inwin]
+    if not len(idx_est):
+        return None
+    win = (run.t >= a - 1e-12) & (run.t <= b + 1e-12)
+    lo, hi = run.log_ns[win][0], run.log_ns[win][-1]
+    est_in = run.est_log_ns[(run.est_log_ns >= lo) & (run.est_log_ns <= hi)]
     dv = run.est_v_deg[idx_est] - run.v_deg[idx_true]
     dq = run.est_q_deg[idx_est] - run.q_deg[idx_true]
-    return {"matched": int(len(idx_est)), "rms_deg_s": _floats(np.sqrt(np.mean(dv ** 2, axis=0))),
+    return {"matched": int(len(idx_est)),
+            "estimates": int(len(est_in)),
+            "rms_deg_s": _floats(np.sqrt(np.mean(dv ** 2, axis=0))),
             "max_abs_deg_s": _floats(np.max(np.abs(dv), axis=0)), "mean_deg_s": _floats(dv.mean(axis=0)),
             "position_max_abs_deg": _floats(np.max(np.abs(dq), axis=0))}
 
@@ -562,13 +580,8 @@ def write_csv(run: Run, path, window=None) -> int:
     if window is not None:
         sel = (run.t >= window[0] - 1e-12) & (run.t <= window[1] + 1e-12)
     est_v = np.full_like(run.v_deg, np.nan)
-    if run.est_log_ns is not None and len(run.est_log_ns):
-        j = np.searchsorted(run.log_ns, run.est_log_ns, side="right") - 1
-        for k, jj in enumerate(j):
-            cands = [c for c in (jj - 1, jj, jj + 1) if 0 <= c < len(run.t)]
-            if cands:
-                c = min(cands, key=lambda c: np.max(np.abs(run.est_q_deg[k] - run.q_deg[c])))
-                est_v[c] = run.est_v_deg[k]
+    idx_est, idx_true = match_estimates(run)
+    est_v[idx_true] = run.est_v_deg[idx_est]
     rows = 0
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     with open(path, "w", newline="") as f:

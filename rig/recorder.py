@@ -21,7 +21,7 @@ and writes ``metadata.yaml``; after a SIGKILL, ``rig recover`` rebuilds the bag.
 How a launcher runs it as its own process::
 
     proc = start_recorder_process(bag_dir, env=env)   # returns once it is subscribed
-    ...                                                # run the experiment
+    ...  # start the nodes; before enabling the drives, wait for recorder_matched(monitor_node)
     stop_recorder_process(proc)                        # SIGINT, wait; the bag is complete
 """
 
@@ -233,6 +233,25 @@ def record(output, topics=None, all_topics=False, use_sim_time=False, ros_args=N
 # --------------------------------------------------------------------------------------
 # Process API for the launcher
 # --------------------------------------------------------------------------------------
+
+#: The topics a run's analysis needs from the start (the launcher waits for them).
+ESSENTIAL_TOPICS = (contract.TRUE_JOINT_STATES, contract.ENCODER_COUNTS, contract.JOINT_STATES,
+                    contract.controller_topic(contract.CONTROLLER_TORQUE))
+
+
+def recorder_matched(node, topics=ESSENTIAL_TOPICS, recorder_name: str = NODE_NAME) -> bool:
+    """True when ``node`` (any rclpy node, e.g. the launcher's monitor) sees the recorder's
+    subscription on every one of ``topics``.
+
+    Discovery between a recorder started first and nodes started after it takes ~0.1 s
+    (more with many processes): enable the plant's drives only once this is true, or the
+    bag misses the start of the run (t = 0 of the analysis).
+    """
+    for topic in topics:
+        if not any(info.node_name == recorder_name for info in node.get_subscriptions_info_by_topic(topic)):
+            return False
+    return True
+
 
 def recorder_command(output_dir, topics=None, all_topics=False, use_sim_time=False, python=None) -> list[str]:
     """The command line that runs the recorder as its own process."""
