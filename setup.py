@@ -11,11 +11,13 @@ setup(
     name=PACKAGE,
     version="0.1.0",
     packages=["rig", *NODES],
+    package_data={"rig": ["data/*.yaml"]},  # papers.yaml, for rig reproduce/calibrate off the source tree
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/config", glob("config/*.yaml")),
         (f"share/{PACKAGE}/config/robots", glob("config/robots/*.yaml")),
+        (f"share/{PACKAGE}/config/calibration", glob("config/calibration/*.yaml")),
         (f"share/{PACKAGE}/description", glob("description/*.urdf")),
     ],
     install_requires=["setuptools", "numpy", "PyYAML"],
