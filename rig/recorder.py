@@ -20,14 +20,18 @@ and writes ``metadata.yaml``; after a SIGKILL, ``rig recover`` rebuilds the bag.
 
 How a launcher runs it as its own process::
 
-    proc = start_recorder_process(bag_dir, env=env)   # returns once it is subscribed
-    ...  # start the nodes; before enabling the drives, wait for recorder_matched(monitor_node)
+    proc = start_recorder_process(bag_dir, env=env)   # returns once it has subscribed
+    ...                                                # start the nodes
+    wait_recorder_ready(proc)                          # before enabling the plant's drives
+    ...                                                # run the experiment
     stop_recorder_process(proc)                        # SIGINT, wait; the bag is complete
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import os
 import signal
 import subprocess
 import sys
@@ -89,7 +93,8 @@ def _qos_to_dict(q) -> dict:
 
 
 def make_recorder_node(output, topics=None, all_topics=False, use_sim_time=False,
-                       discovery_period_s=0.5, flush_period_s=0.1):
+                       discovery_period_s=0.5, flush_period_s=0.1, status_file=None,
+                       status_period_s=0.05):
     """Create the recorder node (rclpy must be initialised). ``topics``: record only these."""
     import importlib
 
@@ -118,6 +123,9 @@ def make_recorder_node(output, topics=None, all_topics=False, use_sim_time=False
             steady = Clock(clock_type=ClockType.STEADY_TIME)
             self.create_timer(discovery_period_s, self._discover, clock=steady)
             self.create_timer(flush_period_s, self._flush, clock=steady)
+            self._status = None
+            if status_file:
+                self.create_timer(status_period_s, self._write_status, clock=steady)
             # The bag file appears only once the subscriptions exist (a launcher waits for it).
             self.writer = BagWriter(output)
             self._discover()
@@ -180,13 +188,27 @@ def make_recorder_node(output, topics=None, all_topics=False, use_sim_time=False
         def _flush(self):
             self.writer.flush()
 
+        def _write_status(self):
+            """Publishers matched and messages received per topic, into ``status_file`` when they change."""
+            status = {
+                "matched": {name: sub.get_publisher_count() for name, (sub, _) in sorted(self.subs.items())},
+                "received": {name: info.count for name, info in sorted(self.writer.topics.items())},
+            }
+            if status != self._status:
+                self._status = status
+                path = Path(status_file)
+                tmp = path.with_name(path.name + ".tmp")
+                tmp.write_text(json.dumps({"pid": os.getpid(), **status}))
+                tmp.replace(path)
+
         def finish(self):
             return self.writer.close()
 
     return Recorder()
 
 
-def record(output, topics=None, all_topics=False, use_sim_time=False, ros_args=None, quiet=False) -> int:
+def record(output, topics=None, all_topics=False, use_sim_time=False, ros_args=None, quiet=False,
+           status_file=None) -> int:
     """Run the recorder in this process until SIGINT/SIGTERM; returns the exit code."""
     import rclpy
     from rclpy.executors import ExternalShutdownException
@@ -199,7 +221,7 @@ def record(output, topics=None, all_topics=False, use_sim_time=False, ros_args=N
     code = 0
     try:
         try:
-            node = make_recorder_node(output, topics, all_topics, use_sim_time)
+            node = make_recorder_node(output, topics, all_topics, use_sim_time, status_file=status_file)
         except BagError as exc:
             print(f"rig: error: {exc}", file=sys.stderr)
             return 2
@@ -236,24 +258,12 @@ def record(output, topics=None, all_topics=False, use_sim_time=False, ros_args=N
 
 #: The topics a run's analysis needs from the start (the launcher waits for them).
 ESSENTIAL_TOPICS = (contract.TRUE_JOINT_STATES, contract.ENCODER_COUNTS, contract.JOINT_STATES,
-                    contract.controller_topic(contract.CONTROLLER_TORQUE))
+                    contract.controller_topic(contract.CONTROLLER_TORQUE),
+                    contract.controller_topic(contract.CONTROLLER_STATUS))
 
 
-def recorder_matched(node, topics=ESSENTIAL_TOPICS, recorder_name: str = NODE_NAME) -> bool:
-    """True when ``node`` (any rclpy node, e.g. the launcher's monitor) sees the recorder's
-    subscription on every one of ``topics``.
-
-    Discovery between a recorder started first and nodes started after it takes ~0.1 s
-    (more with many processes): enable the plant's drives only once this is true, or the
-    bag misses the start of the run (t = 0 of the analysis).
-    """
-    for topic in topics:
-        if not any(info.node_name == recorder_name for info in node.get_subscriptions_info_by_topic(topic)):
-            return False
-    return True
-
-
-def recorder_command(output_dir, topics=None, all_topics=False, use_sim_time=False, python=None) -> list[str]:
+def recorder_command(output_dir, topics=None, all_topics=False, use_sim_time=False, python=None,
+                     status_file=None) -> list[str]:
     """The command line that runs the recorder as its own process."""
     cmd = [python or sys.executable, "-m", "rig.recorder", "--output", str(output_dir)]
     if topics:
@@ -262,21 +272,32 @@ def recorder_command(output_dir, topics=None, all_topics=False, use_sim_time=Fal
         cmd.append("--all")
     if use_sim_time:
         cmd.append("--use-sim-time")
+    if status_file:
+        cmd += ["--status-file", str(status_file)]
     cmd.append("--quiet")
     return cmd
 
 
 def start_recorder_process(output_dir, env=None, topics=None, all_topics=False, use_sim_time=False,
-                           ready_timeout_s=15.0, **popen_kwargs) -> subprocess.Popen:
+                           ready_timeout_s=15.0, status_file=None, **popen_kwargs) -> subprocess.Popen:
     """Start ``python -m rig.recorder --output DIR`` and return once it has subscribed.
 
     Ready means the bag's ``.mcap`` file exists (the recorder creates it right after its
     subscriptions). Raises RuntimeError if the process ends or is not ready in time.
-    ``env`` is the environment of the child (e.g. with ``ROS_DOMAIN_ID``).
+    ``env`` is the environment of the child (e.g. with ``ROS_DOMAIN_ID``). The recorder
+    reports the publishers matched on each topic in a JSON file (``status_file``, by
+    default a temporary one), for :func:`wait_recorder_ready`; it is ``proc.status_file``.
     """
+    import tempfile
+
     output_dir = Path(output_dir)
-    proc = subprocess.Popen(recorder_command(output_dir, topics, all_topics, use_sim_time),
+    if status_file is None:
+        fd, status_file = tempfile.mkstemp(prefix="rig_recorder_", suffix=".json")
+        os.close(fd)
+        os.unlink(status_file)
+    proc = subprocess.Popen(recorder_command(output_dir, topics, all_topics, use_sim_time, status_file=status_file),
                             env=env, **popen_kwargs)
+    proc.status_file = Path(status_file)
     deadline = time.monotonic() + ready_timeout_s
     mcap = output_dir / f"{output_dir.name}_0.mcap"
     while not mcap.exists():
@@ -288,6 +309,48 @@ def start_recorder_process(output_dir, env=None, topics=None, all_topics=False, 
             raise RuntimeError(f"recorder not ready after {ready_timeout_s} s")
         time.sleep(0.02)
     return proc
+
+
+def recorder_status(proc_or_status_file, topics=ESSENTIAL_TOPICS) -> dict:
+    """``{"matched": {topic: publishers}, "received": {topic: messages}}`` of the recorder, per topic."""
+    path = Path(getattr(proc_or_status_file, "status_file", proc_or_status_file))
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, ValueError):
+        data = {}
+    return {key: {t: int(data.get(key, {}).get(t, 0)) for t in topics} for key in ("matched", "received")}
+
+
+def wait_recorder_ready(proc, topics=ESSENTIAL_TOPICS, received: bool = True, timeout_s: float = 30.0,
+                        spin=None) -> None:
+    """Wait until the recorder has matched a publisher on each of ``topics`` — and, with
+    ``received`` (realtime), received a message on each.
+
+    Call it once the graph's nodes run and **before** enabling the plant's drives:
+    discovery between processes takes from ~0.1 s to a few seconds here, and a reader
+    that has matched a writer is not yet a writer that has matched the reader. In
+    realtime the braked plant, the estimator and the controller already publish, so a
+    message received on every topic proves both directions. In lockstep nothing flows
+    before the drives are enabled: use ``received=False`` and count the recorder among
+    the plant's ``observers`` (its outputs then wait for the recorder's readers).
+    ``spin(timeout_s)`` is called while waiting (e.g. the launcher's executor).
+    Raises RuntimeError naming the topics still missing.
+    """
+    deadline = time.monotonic() + timeout_s
+    while True:
+        st = recorder_status(proc, topics)
+        missing = [t for t in topics if st["matched"][t] == 0 or (received and st["received"][t] == 0)]
+        if not missing:
+            return
+        if proc.poll() is not None:
+            raise RuntimeError(f"recorder exited with code {proc.returncode}")
+        if time.monotonic() > deadline:
+            raise RuntimeError(f"the recorder has no {'message' if received else 'publisher'} on "
+                               f"{', '.join(missing)} after {timeout_s:g} s")
+        if spin is not None:
+            spin(0.02)
+        else:
+            time.sleep(0.02)
 
 
 def stop_recorder_process(proc: subprocess.Popen, timeout_s: float = 15.0) -> int:
@@ -303,6 +366,10 @@ def stop_recorder_process(proc: subprocess.Popen, timeout_s: float = 15.0) -> in
         except subprocess.TimeoutExpired:
             proc.kill()
             proc.wait()
+    status_file = getattr(proc, "status_file", None)
+    if status_file is not None:
+        for f in (Path(status_file), Path(str(status_file) + ".tmp")):
+            f.unlink(missing_ok=True)
     return proc.returncode
 
 
@@ -316,6 +383,7 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--all", action="store_true", help="record every topic of the graph")
     p.add_argument("--use-sim-time", action="store_true", help="log times from /clock (lockstep runs)")
     p.add_argument("--quiet", action="store_true", help=argparse.SUPPRESS)
+    p.add_argument("--status-file", metavar="FILE", help="keep the publishers matched per topic in this JSON file")
     p.add_argument("--ros-args", nargs=argparse.REMAINDER, dest="ros_args", help="arguments for rclpy")
 
 
@@ -324,7 +392,7 @@ def _run(args) -> int:
     if output.exists() and (not output.is_dir() or any(output.iterdir())):
         print(f"rig: error: {output}: exists and is not an empty directory", file=sys.stderr)
         return 2
-    return record(output, args.topics, args.all, args.use_sim_time, args.ros_args, args.quiet)
+    return record(output, args.topics, args.all, args.use_sim_time, args.ros_args, args.quiet, args.status_file)
 
 
 def register(subparsers) -> None:

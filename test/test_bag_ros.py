@@ -19,7 +19,7 @@ import pytest
 from rig import contract
 from rig.bag import open_bag, recover
 from rig.processes import ros_env
-from rig.recorder import start_recorder_process, stop_recorder_process
+from rig.recorder import recorder_status, start_recorder_process, stop_recorder_process, wait_recorder_ready
 
 REPO = Path(__file__).resolve().parent.parent
 STATUS = contract.controller_topic(contract.CONTROLLER_STATUS)
@@ -124,6 +124,9 @@ def test_sigkill_then_recover_loses_at_most_a_quarter_second(tmp_path):
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         assert pub.stdout.readline().strip() == "ready"
         rec = start_recorder_process(bag, env=env, stderr=subprocess.PIPE)
+        wait_recorder_ready(rec, topics=(TORQUE, contract.TRUE_JOINT_STATES, STATUS), timeout_s=20)
+        st = recorder_status(rec, (TORQUE, STATUS))
+        assert st["matched"][TORQUE] == 1 and st["received"][STATUS] == 1
         mcap = bag / f"{bag.name}_0.mcap"
         # Wait until a good second of data has been flushed (chunks reach the file every 0.1–0.25 s).
         wait_for(lambda: mcap.stat().st_size > 60_000, 20, "the recorder to write chunks")
