@@ -22,7 +22,7 @@ from std_msgs.msg import Float64MultiArray, String
 
 from rig import contract
 from rig.robots import ConfigError, load_robot
-from rig.ros_main import HoldUntilMatched, run_node
+from rig.ros_main import HoldUntilMatched, declare_lockstep, run_node
 
 from .settings import GAIN_PARAMETERS, check, describe, regulator
 
@@ -38,9 +38,7 @@ class ControllerNode(Node):
         self.declare_parameter("target_deg", [0.0] * n, ParameterDescriptor(description="q_d [deg]"))
         for name in GAIN_PARAMETERS:
             self.declare_parameter(name, [0.0] * n, ParameterDescriptor(description=f"gain {name}, per joint"))
-        self.lockstep = self.declare_parameter(
-            "mode", "realtime", ParameterDescriptor(description="realtime or lockstep", read_only=True)).value \
-            == "lockstep"
+        self.lockstep, observers, qos = declare_lockstep(self)
         self.values = {name: self.get_parameter(name).value for name in ("law", "target_deg", *GAIN_PARAMETERS)}
         reason = check(self.values, self.robot)
         if reason:
@@ -50,7 +48,6 @@ class ControllerNode(Node):
         self.add_on_set_parameters_callback(self._validate)
         self.add_post_set_parameters_callback(self._apply)
 
-        qos = contract.rig_qos()
         self.pub_torque = self.create_publisher(Float64MultiArray, contract.CONTROLLER_TORQUE, qos)
         self.pub_raw = self.create_publisher(Float64MultiArray, contract.CONTROLLER_TORQUE_RAW, qos)
         latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -59,7 +56,7 @@ class ControllerNode(Node):
         self.q = self.qd = None
         self.msg_torque, self.msg_raw = Float64MultiArray(), Float64MultiArray()
         if self.lockstep:
-            self.out_torque = HoldUntilMatched(self, self.pub_torque)
+            self.out_torque = HoldUntilMatched(self, self.pub_torque, 1 + observers)
         else:
             self.out_torque = self.pub_torque
             self.create_timer(self.robot["sample_period_s"], self._on_tick)

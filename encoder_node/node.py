@@ -16,7 +16,7 @@ from std_msgs.msg import Int32MultiArray
 
 from rig import contract
 from rig.robots import load_robot
-from rig.ros_main import HoldUntilMatched, run_node
+from rig.ros_main import HoldUntilMatched, declare_lockstep, run_node
 
 from .estimator import BackwardDifference
 
@@ -27,14 +27,11 @@ class EncoderNode(Node):
         name = self.declare_parameter(
             "robot", "buap_3dof", ParameterDescriptor(description="robot file", read_only=True)).value
         robot = load_robot(name)
-        self.lockstep = self.declare_parameter(
-            "mode", "realtime", ParameterDescriptor(description="realtime or lockstep", read_only=True)).value \
-            == "lockstep"
+        self.lockstep, observers, qos = declare_lockstep(self)
         self.n = robot["n"]
         self.estimator = BackwardDifference(robot["counts_per_rev"], robot["sample_period_s"])
-        qos = contract.rig_qos()
         self.pub = self.create_publisher(JointState, contract.JOINT_STATES, qos)
-        self.out = HoldUntilMatched(self, self.pub) if self.lockstep else self.pub
+        self.out = HoldUntilMatched(self, self.pub, 1 + observers) if self.lockstep else self.pub
         self.k = 0
         self.create_subscription(Int32MultiArray, contract.ENCODER_COUNTS, self._on_counts, qos)
         self.msg = JointState(name=list(robot["joint_names"]))

@@ -57,8 +57,11 @@ CONTROLLER_TYPES = {
     CONTROLLER_STATUS: "std_msgs/msg/String",
 }
 
-#: Depth of the keep-last history of every rig topic.
+#: Depth of the keep-last history of every rig topic (realtime).
 QOS_DEPTH = 10
+#: In lockstep the graph runs far faster than real time: a deeper history lets slower
+#: observers (recorder, monitor) fall this many samples behind without losing one.
+LOCKSTEP_QOS_DEPTH = 2000
 
 
 def controller_topic(suffix: str, node_name: str = CONTROLLER_NODE, namespace: str = "/") -> str:
@@ -67,13 +70,13 @@ def controller_topic(suffix: str, node_name: str = CONTROLLER_NODE, namespace: s
     return f"{ns}/{node_name}/{suffix.removeprefix('~/')}"
 
 
-def rig_qos():
-    """QoS of every rig topic: reliable, keep last ``QOS_DEPTH``, volatile."""
+def rig_qos(depth: int = QOS_DEPTH):
+    """QoS of every rig topic: reliable, keep last ``depth``, volatile."""
     from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy, DurabilityPolicy
 
     return QoSProfile(
         history=HistoryPolicy.KEEP_LAST,
-        depth=QOS_DEPTH,
+        depth=depth,
         reliability=ReliabilityPolicy.RELIABLE,
         durability=DurabilityPolicy.VOLATILE,
     )

@@ -151,12 +151,16 @@ def cmd_run(args) -> int:
     return 0
 
 
-def run_overrides(values: dict, mode: str, n_samples: int, rate_factor: float) -> dict:
-    """The second parameter file of a run: its law and target, mode, and sample budget."""
-    sim = {"mode": mode, "use_sim_time": mode == "lockstep"}
+def run_overrides(values: dict, mode: str, n_samples: int, rate_factor: float, observers: int = 1) -> dict:
+    """The second parameter file of a run: its law and target, mode, and sample budget.
+
+    ``observers``: readers of every rig topic besides the graph's own (the monitor, the
+    recorder) that lockstep outputs wait for.
+    """
+    sim = {"mode": mode, "use_sim_time": mode == "lockstep", "observers": observers}
     return {
         contract.PLANT_NODE: {"ros__parameters": {"enabled": False, "mode": mode, "max_samples": n_samples,
-                                                  "rate_factor": float(rate_factor)}},
+                                                  "rate_factor": float(rate_factor), "observers": observers}},
         contract.ESTIMATOR_NODE: {"ros__parameters": dict(sim)},
         contract.CONTROLLER_NODE: {"ros__parameters": {**sim, "law": values["law"],
                                                        "target_deg": [float(v) for v in values["target_deg"]]}},
@@ -176,7 +180,7 @@ def monitor(children, robot: dict, values: dict, n_samples: int, mode: str, doma
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from sensor_msgs.msg import JointState
-    from std_msgs.msg import Float64MultiArray
+    from std_msgs.msg import Float64MultiArray, Int32MultiArray
 
     from .param import ParamClient
 
@@ -189,8 +193,6 @@ def monitor(children, robot: dict, values: dict, n_samples: int, mode: str, doma
     node = None
     try:
         node = rclpy.create_node("rig_run_monitor")
-        qos = contract.rig_qos()
-
         def on_truth(msg):
             k = round(contract.stamp_to_ns(msg.header.stamp) / period_ns)
             if k < 1 or state["last"] is not None:
@@ -203,10 +205,12 @@ def monitor(children, robot: dict, values: dict, n_samples: int, mode: str, doma
         def on_command(msg):
             state["commands"] += 1
 
-        deep = contract.rig_qos()
-        deep.depth = 1000  # lockstep runs faster than real time: keep up with bursts
+        # The monitor reads every rig topic, so that it is one observer of each in lockstep.
+        deep = contract.rig_qos(contract.LOCKSTEP_QOS_DEPTH)
         node.create_subscription(JointState, contract.TRUE_JOINT_STATES, on_truth, deep)
-        node.create_subscription(Float64MultiArray, contract.DEFAULT_COMMAND_TOPIC, on_command, qos)
+        node.create_subscription(Float64MultiArray, contract.DEFAULT_COMMAND_TOPIC, on_command, deep)
+        node.create_subscription(Int32MultiArray, contract.ENCODER_COUNTS, lambda m: None, deep, raw=True)
+        node.create_subscription(JointState, contract.JOINT_STATES, lambda m: None, deep, raw=True)
         executor = SingleThreadedExecutor()
         executor.add_node(node)
 

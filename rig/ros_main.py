@@ -55,22 +55,47 @@ class HoldUntilMatched:
     """Publish through ``publisher`` only once it has a matched subscription (lockstep).
 
     In lockstep every message is a step of the run: one published before its reader
-    has matched would be lost and stall the graph. ``publish`` holds the latest
-    message until a match exists and a 10 ms wall timer of ``node`` retries.
+    has matched would be lost and stall the graph (or be missing from the bag).
+    ``publish`` holds the latest message until ``min_subscriptions`` readers are
+    matched (the graph's own reader plus the declared observers), and a 10 ms wall
+    timer of ``node`` retries.
     """
 
-    def __init__(self, node, publisher):
+    def __init__(self, node, publisher, min_subscriptions: int = 1):
         self.publisher = publisher
+        self.min_subscriptions = max(1, int(min_subscriptions))
         self.pending = None
-        self._timer = node.create_timer(0.01, self._retry)
+        from rclpy.clock import Clock, ClockType
+
+        # A wall timer: on sim time a node's timers only fire when /clock moves, which it
+        # does not while this message is held.
+        self._timer = node.create_timer(0.01, self._retry, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def publish(self, msg) -> None:
-        if self.pending is None and self.publisher.get_subscription_count() > 0:
+        if self.pending is None and self.publisher.get_subscription_count() >= self.min_subscriptions:
             self.publisher.publish(msg)
         else:
             self.pending = msg
 
     def _retry(self) -> None:
-        if self.pending is not None and self.publisher.get_subscription_count() > 0:
+        if self.pending is not None and self.publisher.get_subscription_count() >= self.min_subscriptions:
             msg, self.pending = self.pending, None
             self.publisher.publish(msg)
+
+
+def declare_lockstep(node):
+    """Declare ``mode`` and ``observers``; returns (lockstep?, observers, QoS for the rig topics)."""
+    from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
+
+    from . import contract
+
+    mode = node.declare_parameter("mode", "realtime", ParameterDescriptor(
+        description="realtime (wall timers) or lockstep (simulated time, one step per command)",
+        read_only=True)).value
+    if mode not in ("realtime", "lockstep"):
+        raise ValueError(f"parameter mode: {mode!r} is neither realtime nor lockstep")
+    observers = node.declare_parameter("observers", 0, ParameterDescriptor(
+        description="lockstep: readers besides the graph's own (recorder, monitor) each output waits for",
+        integer_range=[IntegerRange(from_value=0, to_value=100)], read_only=True)).value
+    lockstep = mode == "lockstep"
+    return lockstep, observers, contract.rig_qos(contract.LOCKSTEP_QOS_DEPTH if lockstep else contract.QOS_DEPTH)

@@ -8,7 +8,9 @@ to k+1 only when the command computed from sample k arrives (the chain estimator
 controller answers every sample with exactly one command), as fast as the graph goes
 or paced by ``rate_factor``. Sample 0 goes out once the drives are enabled and the
 counts and command topics are matched, so no message falls into an unmatched topic.
-The truth is stamped with the simulated time k·T in both modes; after
+``observers`` (lockstep) is the number of readers besides the graph's own (recorder,
+monitor) that every output waits for before it goes out. The truth is stamped with
+the simulated time k·T in both modes; after
 ``max_samples`` steps (0 = no limit) the plant stops stepping.
 
 Parameters: ``robot``, ``substeps``, ``friction_scale`` (read-only);
@@ -24,6 +26,7 @@ import time
 
 import numpy as np
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rclpy.clock import Clock as RclClock, ClockType
 from rclpy.node import Node
 from rclpy.validate_full_topic_name import validate_full_topic_name
 from rclpy.exceptions import InvalidTopicNameException
@@ -33,7 +36,7 @@ from std_msgs.msg import Float64MultiArray, Int32MultiArray
 
 from rig import contract
 from rig.robots import load_robot
-from rig.ros_main import run_node
+from rig.ros_main import declare_lockstep, run_node
 
 from .dynamics import build_model
 from .encoder import quantize
@@ -52,10 +55,8 @@ class RobotSimNode(Node):
         fscale = self.declare_parameter("friction_scale", 1.0, ParameterDescriptor(
             description="multiplies every friction torque", floating_point_range=[
                 FloatingPointRange(from_value=0.0, to_value=100.0)], **ro)).value
-        self.mode = self.declare_parameter("mode", "realtime", ParameterDescriptor(
-            description="realtime (wall timer) or lockstep (step on each command)", **ro)).value
-        if self.mode not in ("realtime", "lockstep"):
-            raise ValueError(f"parameter mode: {self.mode!r} is neither realtime nor lockstep")
+        lockstep, self.observers, qos = declare_lockstep(self)
+        self.mode = "lockstep" if lockstep else "realtime"
         self.rate_factor = self.declare_parameter("rate_factor", 0.0, ParameterDescriptor(
             description="lockstep pacing: at most this many simulated s per wall s (0: unpaced)",
             floating_point_range=[FloatingPointRange(from_value=0.0, to_value=1e6)], **ro)).value
@@ -74,7 +75,7 @@ class RobotSimNode(Node):
                            robot["sample_period_s"], substeps)
         self.command = np.zeros(robot["n"])
         self.enabled = self.get_parameter("enabled").value
-        qos = contract.rig_qos()
+        self.qos = qos
         self.pub_counts = self.create_publisher(Int32MultiArray, contract.ENCODER_COUNTS, qos)
         self.pub_truth = self.create_publisher(JointState, contract.TRUE_JOINT_STATES, qos)
         self.sub_command = None
@@ -90,12 +91,14 @@ class RobotSimNode(Node):
             self.pub_clock = self.create_publisher(Clock, contract.CLOCK, qos)
             self.started = False
             self._pace = None
-            self._start_timer = self.create_timer(0.02, self._lockstep_start)
+            # Wall timers: the plant is the source of simulated time, never its follower.
+            self._wall = RclClock(clock_type=ClockType.STEADY_TIME)
+            self._start_timer = self.create_timer(0.02, self._lockstep_start, clock=self._wall)
 
     def _subscribe(self, topic):
         if self.sub_command is not None:
             self.destroy_subscription(self.sub_command)
-        self.sub_command = self.create_subscription(Float64MultiArray, topic, self._on_command, contract.rig_qos())
+        self.sub_command = self.create_subscription(Float64MultiArray, topic, self._on_command, self.qos)
 
     def _on_command(self, msg):
         if len(msg.data) != self.robot["n"]:
@@ -130,7 +133,8 @@ class RobotSimNode(Node):
         self.pub_counts.publish(self.msg_counts)
 
     def _lockstep_start(self):
-        if self.enabled and self.pub_counts.get_subscription_count() >= 1 \
+        if self.enabled and self.pub_counts.get_subscription_count() >= 1 + self.observers \
+                and self.pub_truth.get_subscription_count() >= self.observers \
                 and self.sub_command.get_publisher_count() >= 1:
             self._start_timer.cancel()
             self.started = True
@@ -147,7 +151,7 @@ class RobotSimNode(Node):
             self._pace.cancel()
             self.destroy_timer(self._pace)
             self._publish_sample()
-        self._pace = self.create_timer(delay, fire)
+        self._pace = self.create_timer(delay, fire, clock=self._wall)
 
     def _validate(self, params):
         for p in params:
