@@ -45,7 +45,8 @@ Indices (per run, i.e. the window, and per segment)
   ``overshoot_deg``: how far past the target q_d, in degrees (0 when it does not).
 - ``peak_torque_nm``: max |applied torque| per joint; ``saturation_fraction``: the
   fraction of samples with |applied| ≥ limit·(1 − 1e-9), the limits of the robot file
-  (``buap_3dof`` for 3 joints, ``sanchez_2dof`` for 2, matched by joint names first).
+  (``--robot``, else a ``robot`` key of the status JSON if it has one, else the robot
+  whose joint names match, else ``buap_3dof`` for 3 joints and ``sanchez_2dof`` for 2).
 - ``sample_period``: statistics of the actual period (ms) of the truth stamps and of
   the log times of the main topics.
 - ``velocity_error``: the estimate (``/joint_states``) against the truth, each estimate
@@ -63,8 +64,6 @@ import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import numpy as np
-
 from . import contract
 from .bag import BagError, open_bag
 
@@ -78,6 +77,19 @@ RULES = ("trapezoid", "riemann")
 MATCH_SPAN = 5
 #: ... whose position it reads to within this [deg] (an encoder count is ~1e-4 deg).
 MATCH_TOL_DEG = 0.01
+
+
+class _LazyNumpy:
+    """numpy on first use, so that ``rig --help`` does not import it (the CLI registers from here)."""
+
+    def __getattr__(self, name):
+        import numpy
+
+        globals()["np"] = numpy
+        return getattr(numpy, name)
+
+
+np = _LazyNumpy()
 
 
 class AnalysisError(BagError):
@@ -165,8 +177,9 @@ def _robot_for(joint_names: list, name: str | None):
 
 
 def _same_settings(a: dict, b: dict) -> bool:
-    return (a.get("law") == b.get("law") and a.get("gains") == b.get("gains")
-            and np.allclose(a.get("target_deg", []), b.get("target_deg", []), rtol=0, atol=1e-12))
+    ta, tb = a.get("target_deg", []), b.get("target_deg", [])
+    return (a.get("law") == b.get("law") and a.get("gains") == b.get("gains") and len(ta) == len(tb)
+            and np.allclose(ta, tb, rtol=0, atol=1e-12))
 
 
 def load_run(path, controller: str | None = None, robot: str | None = None) -> Run:
@@ -212,7 +225,8 @@ def load_run(path, controller: str | None = None, robot: str | None = None) -> R
                 except (ValueError, KeyError, TypeError):
                     continue
                 events.append((m.log_time_ns, {"law": str(s.get("law", "unknown")), "target_deg": target,
-                                               "gains": s.get("gains", {})}))
+                                               "gains": s.get("gains", {}),
+                                               **({"robot": s["robot"]} if isinstance(s.get("robot"), str) else {})}))
             else:
                 events.append((m.log_time_ns, {"law": "unknown",
                                                "target_deg": [math.degrees(v) for v in m.data.position],
@@ -269,7 +283,7 @@ def load_run(path, controller: str | None = None, robot: str | None = None) -> R
         if len(e):
             est_log = np.array([r[0] for r in est if len(r) == 1 + 2 * n], dtype=np.int64)
             est_q, est_v = np.degrees(e[:, :n]), np.degrees(e[:, n:])
-    rob = _robot_for(names, robot)
+    rob = _robot_for(names, robot or next((e[1].get("robot") for e in events if e[1].get("robot")), None))
     if rob["n"] != n:
         raise AnalysisError(f"robot {rob['name']} has {rob['n']} joints, {truth_topic} has {n}")
     return Run(
@@ -512,7 +526,8 @@ def analyze_run(run: Run, window=None, rule: str = "trapezoid") -> dict:
             prev = run.settings[seg_ids[k - 1]]
             changed = [key for key in ("law", "target_deg", "gains")
                        if (prev[key] != s[key] if key != "target_deg"
-                           else not np.allclose(prev[key], s[key], rtol=0, atol=1e-12))]
+                           else len(prev[key]) != len(s[key])
+                           or not np.allclose(prev[key], s[key], rtol=0, atol=1e-12))]
             switches.append({"t_s": entry["t_start_s"], "from": prev["law"], "to": s["law"], "changed": changed})
     out["switches"] = switches
     out["segments"] = segments
