@@ -16,6 +16,12 @@ import sys
 COMMAND_MODULES = (
     "rig.launcher",   # run
     "rig.param",      # param get|set
+    "rig.recorder",   # record
+    "rig.player",     # play
+    "rig.bag_cli",    # info, recover
+    "rig.analysis",   # analyze, compare
+    "rig.reproduce",  # reproduce
+    "rig.calibrate",  # calibrate
 )
 
 

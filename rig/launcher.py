@@ -6,8 +6,15 @@
 3. Wait, with a timeout, until the graph is connected (the monitor, a node inside
    ``rig``, sees every publisher and subscription and a first command), then enable
    the plant's drives (it starts with its brake on: ``enabled:=false``).
-4. Count ``duration / T`` plant samples, stop every process (SIGINT, then escalate),
-   print the summary: final error per joint [deg], peak torque [N·m], samples.
+4. Follow the run to its last sample (the plant stops stepping after ``duration / T``),
+   stop every process (SIGINT, then escalate), print the summary: final error per joint
+   [deg], peak torque [N·m], samples.
+5. Unless ``--no-record``, a recorder process (started first, waited for before the
+   drives are enabled) writes the run into ``bags/<UTC stamp>_<law>/``, and the
+   analysis of that bag ends the report.
+
+``--mode batch`` runs the same cores in this process instead (rig/batch.py) and
+writes the same kind of bag.
 """
 
 from __future__ import annotations
@@ -20,11 +27,11 @@ from pathlib import Path
 
 from . import contract
 from .processes import apply_ros_env, executable, ros_env, start, stop
-from .robots import ConfigError, config_dir, load_robot
+from .robots import ConfigError
 
 DEFAULT_CONFIG = "buap_45_45_90.yaml"
 NODES = (contract.PLANT_NODE, contract.ESTIMATOR_NODE, contract.CONTROLLER_NODE)
-MODES = ("realtime", "lockstep")
+MODES = ("realtime", "lockstep", "batch")
 
 
 def register(sub) -> None:
@@ -37,11 +44,14 @@ def register(sub) -> None:
     p.add_argument("--duration", type=float, default=5.0, help="seconds of simulated time (default 5)")
     p.add_argument("--mode", choices=MODES, default="realtime",
                    help="realtime: 400 Hz wall timers (default); lockstep: simulated time, the plant steps "
-                        "when the command for the last sample arrives, as fast as the graph goes")
+                        "when the command for the last sample arrives, as fast as the graph goes; "
+                        "batch: the same cores in this process, no DDS")
     p.add_argument("--rate-factor", type=float, default=0.0,
                    help="lockstep pacing: at most this many simulated s per wall s (default 0: unpaced)")
     p.add_argument("--composed", action="store_true",
                    help="all nodes in one process under one executor (over real topics)")
+    p.add_argument("--bag", help="record into this folder (default: bags/<UTC stamp>_<law>/)")
+    p.add_argument("--no-record", action="store_true", help="do not record a bag")
     p.add_argument("--domain-id", type=int, default=None,
                    help="ROS_DOMAIN_ID of every process (default: $ROS_DOMAIN_ID, else 0)")
     p.add_argument("--log-dir", type=Path, default=None, help="where the nodes' logs go (default: a temp folder)")
@@ -49,106 +59,107 @@ def register(sub) -> None:
     p.set_defaults(func=cmd_run)
 
 
-def resolve_config(name) -> Path:
-    """A parameter file given as a path, or as a file name inside config/."""
-    path = Path(name)
-    if path.exists():
-        return path
-    candidate = config_dir() / name
-    if candidate.exists():
-        return candidate
-    raise ConfigError(name, "-", f"no such file (nor in {config_dir()})")
-
-
-def read_experiment(path: Path) -> dict:
-    """The parts of a parameter file ``rig run`` needs: robot, law, target (raises ConfigError)."""
-    import yaml
-
-    try:
-        data = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as exc:
-        raise ConfigError(path, "-", f"not valid YAML: {str(exc).splitlines()[0]}") from None
-    if not isinstance(data, dict):
-        raise ConfigError(path, "-", "expected a ROS 2 parameter file (node: ros__parameters: ...)")
-
-    def section(node):
-        sec = data.get(node, {})
-        if not isinstance(sec, dict):
-            raise ConfigError(path, node, "expected a mapping")
-        params = sec.get("ros__parameters", {})
-        if not isinstance(params, dict):
-            raise ConfigError(path, f"{node}.ros__parameters", "expected a mapping")
-        return params
-
-    common, ctrl = section("/**"), section(contract.CONTROLLER_NODE)
-    robot = ctrl.get("robot", common.get("robot", "buap_3dof"))
-    return {"robot": robot, "controller": ctrl}
-
-
-def controller_values(ctrl: dict) -> dict:
-    """Flatten nested gain groups (``he1: {kv_nm: …}`` → ``he1.kv_nm``) as ROS does."""
-    out = {}
-
-    def walk(prefix, d):
-        for k, v in d.items():
-            key = f"{prefix}{k}"
-            if isinstance(v, dict):
-                walk(key + ".", v)
-            else:
-                out[key] = v
-
-    walk("", ctrl)
-    return out
-
-
 def cmd_run(args) -> int:
-    from controller_node.settings import GAIN_PARAMETERS, check
+    from .experiment import load_experiment, resolve
 
-    cfg_path = resolve_config(args.config)
-    exp = read_experiment(cfg_path)
-    robot = load_robot(exp["robot"])
-    values = controller_values(exp["controller"])
-    values.setdefault("law", "he1")
-    for name in GAIN_PARAMETERS:
-        values.setdefault(name, [0.0] * robot["n"])
-    if args.law:
-        values["law"] = args.law
-    if args.target:
-        values["target_deg"] = [float(v) for v in args.target]
-    reason = check(values, robot)
-    if reason:
-        raise ConfigError(cfg_path, "controller_node", reason)
     if not (args.duration > 0 and math.isfinite(args.duration)):
         raise ConfigError("--duration", "-", "must be a positive number of seconds")
+    cfg_path = resolve(args.config)
+    exp = load_experiment(cfg_path)
+    changes = {}
+    if args.law:
+        changes["law"] = args.law
+    if args.target:
+        changes["target_deg"] = [float(v) for v in args.target]
+    exp = exp.with_controller(**changes) if changes else exp
+    robot, values = exp.robot, exp.controller
+    bag_dir = None
+    if not args.no_record:
+        from .recorder import default_output
 
+        bag_dir = Path(args.bag) if args.bag else default_output(values["law"])
+        if bag_dir.exists() and any(bag_dir.iterdir()):
+            raise ConfigError("--bag", "-", f"{bag_dir} exists and is not empty")
+
+    if args.mode == "batch":
+        from .batch import run_experiment
+
+        result = run_experiment(exp, duration_s=args.duration)
+        s = result.summary()
+        summary = {"law": s["law"], "target_deg": s["target_deg"], "final_error_deg": s["final_error_deg"],
+                   "peak_torque_nm": s["peak_tau_nm"], "samples": result.n_samples, "mode": "batch",
+                   "robot": robot["name"], "joints": robot["joint_names"]}
+        if bag_dir is not None:
+            result.to_bag(bag_dir)
+    else:
+        summary = run_graph(args, cfg_path, robot, values, bag_dir)
+        if summary.get("error"):
+            print(f"rig run: {summary['error']}", file=sys.stderr)
+            return 1
+    if bag_dir is not None:
+        from .analysis import analyze
+
+        summary["bag"] = str(bag_dir)
+        summary["analysis"] = analyze(bag_dir)
+    if args.json:
+        print(json.dumps(summary, default=float))
+    else:
+        print_summary(summary, robot)
+        if bag_dir is not None:
+            from .analysis import format_report
+
+            print()
+            print(format_report(summary["analysis"]))
+    return 0
+
+
+def run_graph(args, cfg_path, robot, values, bag_dir) -> dict:
+    """Start the recorder (if any) and the nodes, follow the run, stop everything."""
     import tempfile
+
+    from .processes import Child
 
     log_dir = args.log_dir or Path(tempfile.mkdtemp(prefix="rig_run_"))
     env = ros_env(args.domain_id)
+    n_samples = int(round(args.duration / robot["sample_period_s"]))
+    lockstep = args.mode == "lockstep"
+    observers = 1 + (bag_dir is not None)  # the monitor, and the recorder
     # Node-specific entries of a parameter file beat `-p` overrides, so the run's own
     # settings go into a second file, which wins over the first.
-    n_samples = int(round(args.duration / robot["sample_period_s"]))
     overrides = log_dir / "overrides.yaml"
-    overrides.write_text(json.dumps(run_overrides(values, args.mode, n_samples, args.rate_factor)))
-    children = []
+    overrides.write_text(json.dumps(run_overrides(values, args.mode, n_samples, args.rate_factor, observers)))
+    children, recorder = [], None
     try:
+        if bag_dir is not None:
+            from .recorder import start_recorder_process
+
+            log = open(log_dir / "recorder.log", "wb")
+            proc = start_recorder_process(bag_dir, env=env, use_sim_time=lockstep, stdout=log, stderr=log)
+            log.close()
+            recorder = Child("recorder", proc, log_dir / "recorder.log")
         ros_args = ["--ros-args", "--params-file", str(cfg_path), "--params-file", str(overrides)]
         if args.composed:
             children.append(start("composed", [sys.executable, "-m", "rig.composed", *ros_args], env, log_dir))
         else:
             for node in NODES:
                 children.append(start(node, [executable(node), *ros_args], env, log_dir))
-        summary = monitor(children, robot, values, n_samples, args.mode, args.domain_id)
+        watched = children + ([recorder] if recorder else [])
+
+        def before_enable(spin):
+            if recorder is not None:
+                from .recorder import wait_recorder_ready
+
+                wait_recorder_ready(recorder.popen, received=not lockstep, spin=spin)
+
+        return monitor(watched, robot, values, n_samples, args.mode, args.domain_id, before_enable)
+    except RuntimeError as exc:
+        return {"error": str(exc)}
     finally:
         stop(children)
-    if summary.get("error"):
-        print(f"rig run: {summary['error']}", file=sys.stderr)
-        return 1
-    if args.json:
-        print(json.dumps(summary))
-    else:
-        print_summary(summary, robot)
-    return 0
+        if recorder is not None:
+            from .recorder import stop_recorder_process
+
+            stop_recorder_process(recorder.popen)
 
 
 def run_overrides(values: dict, mode: str, n_samples: int, rate_factor: float, observers: int = 1) -> dict:
@@ -167,7 +178,8 @@ def run_overrides(values: dict, mode: str, n_samples: int, rate_factor: float, o
     }
 
 
-def monitor(children, robot: dict, values: dict, n_samples: int, mode: str, domain_id) -> dict:
+def monitor(children, robot: dict, values: dict, n_samples: int, mode: str, domain_id,
+            before_enable=None) -> dict:
     """Wait for the graph, enable the drives, follow the run to its last sample, summarise it.
 
     Connected means: the monitor sees the counts, estimate and command topics each with
@@ -243,6 +255,8 @@ def monitor(children, robot: dict, values: dict, n_samples: int, mode: str, doma
         problem = spin_until(connected, time.monotonic() + 30.0, "the graph to connect")
         if problem:
             return {"error": problem}
+        if before_enable is not None:
+            before_enable(lambda timeout_s: executor.spin_once(timeout_sec=timeout_s))
         ok, reason = ParamClient(node, contract.PLANT_NODE, 5.0, executor).set("enabled", True)
         if not ok:
             return {"error": f"the plant refused to enable its drives: {reason}"}
