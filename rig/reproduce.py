@@ -152,6 +152,14 @@ def make_row(paper, config, law, results, figures) -> dict:
     return row
 
 
+def _short(path) -> str:
+    """A path relative to the working directory when it lies below it."""
+    try:
+        return str(Path(path).resolve().relative_to(Path.cwd()))
+    except ValueError:
+        return str(path)
+
+
 def _rel(ours, paper):
     if paper is None or paper == 0:
         return None
@@ -207,7 +215,7 @@ def reproduce(papers_chosen, runs, seed=0, influences=None, calibration="auto", 
             exp = load_experiment(config)
             overrides, cal_path = calibration_for(exp.robot["name"], calibration)
             notes.append(f"{config}: plant = robot file {exp.robot['name']}"
-                         + (f" + calibration {cal_path}" if cal_path else " (uncalibrated)"))
+                         + (f" + calibration {_short(cal_path)}" if cal_path else " (uncalibrated)"))
             for law in laws:
                 results = []
                 for i in range(runs):
