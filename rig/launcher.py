@@ -269,8 +269,8 @@ def monitor(children, robot: dict, values: dict, n_samples: int, mode: str, doma
         return {
             "law": values["law"],
             "target_deg": [float(v) for v in values["target_deg"]],
-            "final_error_deg": [round(float(v), 6) for v in err_deg],
-            "peak_torque_nm": [round(float(v), 6) for v in state["peak"]],
+            "final_error_deg": [float(v) for v in err_deg],
+            "peak_torque_nm": [float(v) for v in state["peak"]],
             "samples": n_samples,
             "samples_seen": state["count"],
             "mode": mode,

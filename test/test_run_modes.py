@@ -1,0 +1,62 @@
+"""One config, three engines: the lockstep graph (separate processes), and the batch
+engine give bitwise-identical q, q̇ and τ at every sample; `rig run` records each as a
+bag that an independent reader (rosbags) opens and `rig analyze` reads."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from rig import contract
+from rig.bag import open_bag
+
+pytestmark = pytest.mark.timeout(200)
+DURATION_S = "1.5"
+
+
+def rig_run(*args, domain_id, bag):
+    out = subprocess.run([sys.executable, "-m", "rig.cli", "run", "--json", "--duration", DURATION_S,
+                          "--domain-id", str(domain_id), "--bag", str(bag), *args],
+                         capture_output=True, text=True, timeout=150)
+    assert out.returncode == 0, out.stderr[-2000:]
+    return json.loads(out.stdout)
+
+
+def truth(bag):
+    """Per sample k (from the stamp k·T): q, q̇, τ as float64 arrays, the first message of each k."""
+    rows = {}
+    for m in open_bag(bag).messages([contract.TRUE_JOINT_STATES], decode=True):
+        k = round(contract.stamp_to_ns(m.data.header.stamp) / 2.5e6)
+        rows.setdefault(k, (list(m.data.position), list(m.data.velocity), list(m.data.effort)))
+    ks = sorted(rows)
+    return ks, np.array([rows[k] for k in ks])
+
+
+def test_lockstep_graph_and_batch_engine_agree_bitwise(domain_id, tmp_path):
+    lock = rig_run("--mode", "lockstep", domain_id=domain_id, bag=tmp_path / "lockstep")
+    batch = rig_run("--mode", "batch", domain_id=domain_id, bag=tmp_path / "batch")
+    k_lock, x_lock = truth(tmp_path / "lockstep")
+    k_batch, x_batch = truth(tmp_path / "batch")
+    assert k_lock == list(range(601)) and k_batch == k_lock
+    assert np.array_equal(x_lock, x_batch), f"max |Δ| = {np.abs(x_lock - x_batch).max()}"
+    assert lock["analysis"]["l2_deg"] == pytest.approx(batch["analysis"]["l2_deg"], rel=1e-12)
+
+
+def test_realtime_run_is_recorded_in_a_bag_rosbags_opens(domain_id, tmp_path):
+    from rosbags.highlevel import AnyReader
+
+    summary = rig_run(domain_id=domain_id, bag=tmp_path / "rt")
+    assert summary["samples"] == 600
+    with AnyReader([tmp_path / "rt"]) as reader:
+        topics = {c.topic: c.msgcount for c in reader.connections}
+        for conn, _t, raw in reader.messages(connections=[c for c in reader.connections
+                                                          if c.topic == contract.TRUE_JOINT_STATES]):
+            msg = reader.deserialize(raw, conn.msgtype)
+            assert len(msg.position) == 3
+    for topic in (contract.ENCODER_COUNTS, contract.JOINT_STATES, contract.TRUE_JOINT_STATES,
+                  contract.DEFAULT_COMMAND_TOPIC):
+        assert topics.get(topic, 0) >= 600, (topic, topics)
+    assert summary["analysis"]["l2_deg"] > 0
+    assert summary["analysis"]["topics"][contract.TRUE_JOINT_STATES] >= 600
