@@ -21,9 +21,8 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import yaml
 
-from .robots import ROBOTS, ConfigError, config_dir, load_robot
+from .robots import ROBOTS, ConfigError, config_dir, load_robot, read_yaml
 
 CONTROLLER = "controller_node"
 PLANT = "robot_sim_node"
@@ -88,12 +87,7 @@ def resolve(name_or_path) -> Path:
 def read_parameter_file(path) -> dict:
     """Load a ROS 2 parameter file as ``{section: {dotted_name: value}}`` (no validation of values)."""
     path = Path(path)
-    try:
-        data = yaml.safe_load(path.read_text())
-    except OSError as exc:
-        raise ConfigError(path, "-", f"cannot read: {exc.strerror}") from None
-    except yaml.YAMLError as exc:
-        raise ConfigError(path, "-", f"not valid YAML: {str(exc).splitlines()[0]}") from None
+    data = read_yaml(path)
     return flatten_parameter_file(data, path)
 
 
@@ -269,12 +263,7 @@ def load_plant_overrides(path) -> dict:
     friction section has the robot file's schema and is validated the same way.
     """
     path = Path(path)
-    try:
-        data = yaml.safe_load(path.read_text())
-    except OSError as exc:
-        raise ConfigError(path, "-", f"cannot read: {exc.strerror}") from None
-    except yaml.YAMLError as exc:
-        raise ConfigError(path, "-", f"not valid YAML: {str(exc).splitlines()[0]}") from None
+    data = read_yaml(path)
     if not isinstance(data, dict):
         raise ConfigError(path, "-", "expected a mapping at the top level")
     robot_name = data.get("robot")

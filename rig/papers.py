@@ -9,9 +9,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import yaml
 
-from .robots import ConfigError
+from .robots import ConfigError, read_yaml
 
 PACKAGED = Path(__file__).resolve().parent / "data" / "papers.yaml"
 
@@ -25,12 +24,7 @@ def papers_path() -> Path:
 def load_papers(path=None) -> dict:
     """``papers.yaml`` as a dict; a missing or malformed file is a one-line ConfigError."""
     path = Path(path) if path is not None else papers_path()
-    try:
-        data = yaml.safe_load(path.read_text())
-    except OSError as exc:
-        raise ConfigError(path, "-", f"cannot read: {exc.strerror}") from None
-    except yaml.YAMLError as exc:
-        raise ConfigError(path, "-", f"not valid YAML: {str(exc).splitlines()[0]}") from None
+    data = read_yaml(path)
     for key in ("terneus_hyperbolic_family", "sanchez_2dof_simulator"):
         if not isinstance(data, dict) or key not in data:
             raise ConfigError(path, key, "missing")

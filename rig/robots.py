@@ -26,6 +26,17 @@ class ConfigError(ValueError):
         super().__init__(f"{path}: {key}: {problem}")
 
 
+def read_yaml(path):
+    """A YAML file's content; an unreadable or malformed file is a one-line :class:`ConfigError`."""
+    path = Path(path)
+    try:
+        return yaml.safe_load(path.read_text())
+    except OSError as exc:
+        raise ConfigError(path, "-", f"cannot read: {exc.strerror}") from None
+    except yaml.YAMLError as exc:
+        raise ConfigError(path, "-", f"not valid YAML: {str(exc).splitlines()[0]}") from None
+
+
 def share_dir() -> Path:
     """The package's data folder (``config/``, ``description/``).
 
@@ -90,12 +101,7 @@ def load_robot(name_or_path) -> dict:
         Naming the file, the key and the problem.
     """
     path = Path(name_or_path) if str(name_or_path).endswith((".yaml", ".yml")) else robot_file(str(name_or_path))
-    try:
-        data = yaml.safe_load(path.read_text())
-    except OSError as exc:
-        raise ConfigError(path, "-", f"cannot read: {exc.strerror}") from None
-    except yaml.YAMLError as exc:
-        raise ConfigError(path, "-", f"not valid YAML: {str(exc).splitlines()[0]}") from None
+    data = read_yaml(path)
     if not isinstance(data, dict):
         raise ConfigError(path, "-", "expected a mapping at the top level")
     model = _get(path, data, "model")
