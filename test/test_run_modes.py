@@ -42,6 +42,14 @@ def test_lockstep_graph_and_batch_engine_agree_bitwise(domain_id, tmp_path):
     assert k_lock == list(range(601)) and k_batch == k_lock
     assert np.array_equal(x_lock, x_batch), f"max |Δ| = {np.abs(x_lock - x_batch).max()}"
     assert lock["analysis"]["l2_deg"] == pytest.approx(batch["analysis"]["l2_deg"], rel=1e-12)
+    # In lockstep the publishers send exactly one message per sample k = 0..N on each topic
+    # (nothing flows before the drives are enabled): the bag holds every one of them.
+    counts = {}
+    for m in open_bag(tmp_path / "lockstep").messages():
+        counts[m.topic] = counts.get(m.topic, 0) + 1
+    for topic in (contract.ENCODER_COUNTS, contract.JOINT_STATES, contract.TRUE_JOINT_STATES,
+                  contract.DEFAULT_COMMAND_TOPIC, contract.controller_topic("torque_raw"), contract.CLOCK):
+        assert counts.get(topic) == 601, (topic, counts)
 
 
 def test_realtime_run_is_recorded_in_a_bag_rosbags_opens(domain_id, tmp_path):
