@@ -239,7 +239,6 @@ def report_reading(prob, x, res, elapsed) -> dict:
 
 
 def cmd_calibrate(args) -> int:
-    import yaml
 
     if not 0.0 <= args.target2_weight <= 10.0:
         print("rig: error: --target2-weight must be in [0, 10]", file=sys.stderr)

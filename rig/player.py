@@ -161,7 +161,7 @@ def register(subparsers) -> None:
                    help="seconds to wait after creating the publishers, for discovery (default 0.5)")
     p.add_argument("--wait-for-subscribers", action="store_true",
                    help="first wait until every topic has a subscriber (at most --wait-timeout s)")
-    p.add_argument("--wait-timeout", type=float, default=10.0, metavar="S", help=f"(default 10)")
+    p.add_argument("--wait-timeout", type=float, default=10.0, metavar="S", help="(default 10)")
     p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     p.set_defaults(func=cmd_play)
 

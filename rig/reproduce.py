@@ -22,7 +22,6 @@ lockstep graph runner (``rig.lockstep.run_experiment``, same signature and Resul
 from __future__ import annotations
 
 import json
-import math
 import sys
 import time
 from pathlib import Path

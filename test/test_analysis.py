@@ -15,7 +15,7 @@ import pytest
 
 from rig import analysis, contract
 from rig import bag as rbag
-from rig.bag import BagError, BagWriter, Serializer, joint_state
+from rig.bag import BagWriter, Serializer, joint_state
 
 T = 0.0025
 T_NS = 2_500_000
