@@ -22,6 +22,7 @@ COMMAND_MODULES = (
     "rig.analysis",   # analyze, compare
     "rig.reproduce",  # reproduce
     "rig.calibrate",  # calibrate
+    "rig.sweep",      # sweep
 )
 
 
