@@ -115,7 +115,7 @@ class Spec:
     objective: str
     best: int
     heatmap: list | None         # [x, y] parameter names
-    plot_index: str
+    plot_index: list             # the indices drawn as heatmaps
     raw: dict = field(default_factory=dict)
 
 
@@ -284,7 +284,7 @@ def load_spec(source) -> Spec:
     if isinstance(seeds_raw, dict):
         unknown = set(seeds_raw) - {"start", "count"}
         if unknown:
-            raise _err(path, f"seeds.{sorted(unknown)[0]}", "unknown key (known: start, count)")
+            raise _err(path, f"seeds.{min(unknown)}", "unknown key (known: start, count)")
         start = _number(path, "seeds.start", seeds_raw.get("start", 0), lo=0, integer=True)
         if "count" not in seeds_raw:
             raise _err(path, "seeds.count", "missing")
@@ -412,8 +412,15 @@ def load_spec(source) -> Spec:
     elif len(names) >= 2:
         heatmap = names[:2]
     plot_index = plots.get("index", objective)
-    if plot_index not in INDEX_COLUMNS:
-        raise _err(path, "plots.index", f"expected one of {', '.join(INDEX_COLUMNS)}, got {plot_index!r}")
+    plot_index = [plot_index] if isinstance(plot_index, str) else plot_index
+    if not isinstance(plot_index, list) or not plot_index:
+        raise _err(path, "plots.index", f"expected an index or a list of them, got {plot_index!r}")
+    for i, pi in enumerate(plot_index):
+        if pi not in INDEX_COLUMNS:
+            raise _err(path, f"plots.index[{i}]" if len(plot_index) > 1 else "plots.index",
+                       f"expected one of {', '.join(INDEX_COLUMNS)}, got {pi!r}")
+        if pi == "l2_4_5_deg" and duration < 5.0:
+            raise _err(path, "plots.index", f"l2_4_5_deg needs duration_s >= 5 (the 4-5 s window), got {duration}")
 
     spec = Spec(path=path, name=name, robot=robot, experiments=experiments, laws=laws, targets=targets,
                 duration_s=duration, calibration=cal_path or "none", overrides=overrides, substeps=substeps,
@@ -825,12 +832,13 @@ class Progress:
     def close(self) -> None:
         if self.tty:
             print(file=self.stream, flush=True)
+            self.tty = self.enabled = False
 
 
 def _duration(s) -> str:
     if not math.isfinite(s):
         return "?"
-    s = int(round(s))
+    s = round(s)
     return f"{s // 3600}h{s % 3600 // 60:02d}m" if s >= 3600 else f"{s // 60}m{s % 60:02d}s"
 
 
@@ -883,29 +891,42 @@ def sweep(spec: Spec, out, workers=None, scheduler=None, resume=False, limit=Non
     bar = Progress(len(todo), enabled=progress, stream=stream)
     writer = Writer(out, columns(spec))
     t0 = time.monotonic()
-    ran, interrupted = 0, False
+    ran, interrupted = [0], False
     pool = Pool(workers, scheduler) if todo else None
     try:
         if todo:
-            ran = _drive(pool, todo, writer, bar, chunk)
+            _drive(pool, todo, writer, bar, chunk, ran)
     except KeyboardInterrupt:
         interrupted = True
+    except Exception as exc:  # a lost worker, a scheduler gone: keep what finished, say how to go on
+        writer.flush()
+        bar.close()
+        if pool is not None:
+            pool.close(cancel=True)
+        pool = None
+        rows = consolidate(out, spec, runs)
+        raise RuntimeError(f"the sweep stopped: {_one_line(exc)}; {len(rows)} of {len(runs)} runs are in "
+                           f"{out}: --resume continues") from exc
     finally:
         writer.flush()
         bar.close()
         if pool is not None:
             pool.close(cancel=True)
     rows = consolidate(out, spec, runs)
-    return Outcome(rows=rows, ran=ran if not interrupted else len(rows) - len(have), skipped=skipped,
+    return Outcome(rows=rows, ran=ran[0], skipped=skipped,
                    total=len(runs), wall_s=time.monotonic() - t0, pool=pool.description if pool else "-",
                    interrupted=interrupted)
 
 
-def _drive(pool: Pool, todo, writer: Writer, bar: Progress, chunk=None) -> int:
-    """The one loop for every executor: keep 2 chunks per worker in flight, collect as they finish."""
-    pending = {}
+def _drive(pool: Pool, todo, writer: Writer, bar: Progress, chunk=None, done=None) -> int:
+    """The one loop for every executor: keep 2 chunks per worker in flight, collect as they finish.
+
+    ``done`` (a list) receives the count of runs collected, also when the loop is left by an
+    exception (Ctrl-C, a lost worker): every chunk that had finished by then is collected first.
+    """
+    done = [0] if done is None else done
+    pending = {}            # future -> its submission number (chunks are collected in that order)
     pos = 0
-    ran = 0
     per_run_s = None        # measured wall time of one run on a worker
     target_task_s = 2.0
 
@@ -919,33 +940,44 @@ def _drive(pool: Pool, todo, writer: Writer, bar: Progress, chunk=None) -> int:
         by_share = math.ceil(left / (2 * pool.slots))   # never starve a worker at the end
         return max(1, min(256, by_time, by_share))
 
-    while pos < len(todo) or pending:
-        while pos < len(todo) and len(pending) < 2 * pool.slots:
-            k = size()
-            part = todo[pos:pos + k]
-            pos += len(part)
-            pending[pool.executor.submit(_run_chunk, part)] = part
-        finished, _ = cf.wait(list(pending), timeout=1.0, return_when=cf.FIRST_COMPLETED)
-        for fut in finished:
-            pending.pop(fut)
-            rows = fut.result()   # _run_one never raises: an exception here is a lost worker
-            ran += len(rows)
-            walls = [r["wall_s"] for r in rows if r.get("wall_s")]
-            if walls:
-                m = sum(walls) / len(walls)
-                per_run_s = m if per_run_s is None else 0.7 * per_run_s + 0.3 * m
-            writer.add(rows)
-            bar.add(rows)
-        if not finished:
-            bar.draw(force=True)
-    return ran
+    def collect(fut):
+        nonlocal per_run_s
+        pending.pop(fut)
+        rows = fut.result()   # _run_one never raises: an exception here is a lost worker or Ctrl-C
+        done[0] += len(rows)
+        walls = [r["wall_s"] for r in rows if r.get("wall_s")]
+        if walls:
+            m = sum(walls) / len(walls)
+            per_run_s = m if per_run_s is None else 0.7 * per_run_s + 0.3 * m
+        writer.add(rows)
+        bar.add(rows)
+
+    submitted = 0
+    try:
+        while pos < len(todo) or pending:
+            while pos < len(todo) and len(pending) < 2 * pool.slots:
+                part = todo[pos:pos + size()]
+                pos += len(part)
+                pending[pool.executor.submit(_run_chunk, part)] = submitted
+                submitted += 1
+            finished, _ = cf.wait(list(pending), timeout=1.0, return_when=cf.FIRST_COMPLETED)
+            for fut in sorted(finished, key=pending.get):
+                collect(fut)
+            if not finished:
+                bar.draw(force=True)
+    except BaseException:
+        for fut in sorted(pending, key=pending.get):
+            if fut.done() and not fut.cancelled() and fut.exception() is None:
+                collect(fut)
+        raise
+    return done[0]
 
 
 # -- what a sweep found -------------------------------------------------------------------------
 
 def group_label(row) -> str:
     n = sum(1 for k in row if k.startswith("target_deg["))
-    target = ", ".join(f"{row['target_deg[%d]' % j]:g}" for j in range(n))
+    target = ", ".join(f"{row['target_deg[' + str(j) + ']']:g}" for j in range(n))
     return f"{row['experiment']} [{target}]"
 
 
@@ -996,6 +1028,11 @@ def pareto(stats) -> list:
     return front
 
 
+def dominates(s, base) -> bool:
+    """True when point ``s`` is better than ``base`` in both L² 0–5 s and L² 4–5 s."""
+    return all(s[c] is not None and base[c] is not None and s[c] < base[c] for c in INDEX_COLUMNS)
+
+
 def _fmt_values(values) -> str:
     return ", ".join(f"{k} = {v:.4g}" for k, v in values.items() if v is not None) or "-"
 
@@ -1025,8 +1062,15 @@ def report(outcome: Outcome, spec: Spec, file=None) -> None:
             rel = ""
             if base and base[obj]:
                 rel = f"  ({100 * (s[obj] / base[obj] - 1):+.1f}% vs baseline {s['law']})"
-            print(f"  {i:2d}. {s['law']:4s}  L2 0-5 s {_opt(s['l2_0_5_deg'])}  L2 4-5 s {_opt(s['l2_4_5_deg'])}"
+            mark = "*" if base and dominates(s, base) else " "
+            print(f"  {i:2d}.{mark}{s['law']:4s}  L2 0-5 s {_opt(s['l2_0_5_deg'])}  L2 4-5 s {_opt(s['l2_4_5_deg'])}"
                   f"  point {s['point']}: {_fmt_values(s['values'])}{rel}", file=file)
+        for b in g["baseline"]:
+            pts = [s for s in stats if s["group"] == label and s["law"] == b["law"] and s["point"] >= 0]
+            if pts and b["l2_4_5_deg"] is not None:
+                k = sum(dominates(s, b) for s in pts)
+                print(f"  {k} of {len(pts)} {b['law']} points (*) beat its baseline on both L2 0-5 s and "
+                      f"L2 4-5 s", file=file)
     bad = [r for r in rows if r["status"] != "ok"][:5]
     for r in bad:
         print(f"  run {r['run_id']} ({r['law']}, point {r['point']}, seed {r['seed']}): {r['status']}: "
@@ -1050,78 +1094,82 @@ def write_plots(out: Path, rows, spec: Spec) -> list:
     out.mkdir(parents=True, exist_ok=True)
     stats = point_stats(rows, spec)
     files = []
-    panels = sorted({(s["group"], s["law"]) for s in stats})
-    idx = spec.plot_index
-    if spec.heatmap and panels:
-        x, y = spec.heatmap
-        pars = {p.name: p for p in spec.parameters}
-        fig, axes = plt.subplots(1, len(panels), figsize=(5.2 * len(panels), 4.4), squeeze=False)
-        for ax, (group, law) in zip(axes[0], panels):
-            pts = [s for s in stats if s["group"] == group and s["law"] == law and s["point"] >= 0]
-            ok = [s for s in pts if s[idx] is not None]
-            base = next((s for s in stats if s["group"] == group and s["law"] == law and s["point"] < 0), None)
-            title = f"{group} {law.upper()}"
-            if spec.sample == "grid":
-                xs, ys = pars[x].grid(), pars[y].grid()
-                grid = np.full((len(ys), len(xs)), np.nan)
-                for s in ok:
-                    i, j = ys.index(s["values"][y]), xs.index(s["values"][x])
-                    grid[i, j] = s[idx] if np.isnan(grid[i, j]) else min(grid[i, j], s[idx])
-                finite = grid[np.isfinite(grid)]
-                norm = _norm(finite)
-                im = ax.imshow(grid, origin="lower", aspect="auto", cmap="viridis_r", norm=norm)
-                ax.set_xticks(range(len(xs)), [f"{v:.3g}" for v in xs], rotation=45)
-                ax.set_yticks(range(len(ys)), [f"{v:.3g}" for v in ys])
-                if grid.size <= 64:
-                    for i in range(len(ys)):
-                        for j in range(len(xs)):
-                            if np.isfinite(grid[i, j]):
-                                light = im.norm(grid[i, j]) > 0.5   # viridis_r: high values are dark
-                                ax.text(j, i, f"{grid[i, j]:.3g}", ha="center", va="center", fontsize=7,
-                                        color="w" if light else "k")
-                if len(spec.parameters) > 2:
-                    title += " (best over the others)"
-            else:
-                vals = np.array([s[idx] for s in ok])
-                norm = _norm(vals)
-                im = ax.scatter([s["values"][x] for s in ok], [s["values"][y] for s in ok], c=vals, s=14,
-                                cmap="viridis_r", norm=norm)
-                for p, setter in ((pars[x], ax.set_xscale), (pars[y], ax.set_yscale)):
-                    if p.kind in ("logspace", "loguniform"):
-                        setter("log")
-            if base and base[idx] is not None:
-                title += f"\nbaseline {base[idx]:.3g}"
-            fig.colorbar(im, ax=ax, label=idx.replace("_deg", " [deg]").replace("l2_", "L2 ").replace("_", "-"))
-            ax.set_xlabel(x)
-            ax.set_ylabel(y)
-            ax.set_title(title, fontsize=9)
-        fig.tight_layout()
-        f = out / f"heatmap_{idx}.png"
-        fig.savefig(f, dpi=110)
-        plt.close(fig)
-        files.append(f)
-    groups = sorted({s["group"] for s in stats})
+    groups = list(dict.fromkeys(s["group"] for s in stats))      # in run order
+    laws = list(dict.fromkeys(s["law"] for s in stats))
+    for idx in spec.plot_index:
+        if spec.heatmap and groups:
+            x, y = spec.heatmap
+            pars = {p.name: p for p in spec.parameters}
+            fig, axes = plt.subplots(len(groups), len(laws), figsize=(5.0 * len(laws), 4.2 * len(groups)),
+                                     squeeze=False)
+            for ax, (group, law) in zip(axes.flat, ((g, law) for g in groups for law in laws)):
+                pts = [s for s in stats if s["group"] == group and s["law"] == law and s["point"] >= 0]
+                ok = [s for s in pts if s[idx] is not None]
+                base = next((s for s in stats if s["group"] == group and s["law"] == law and s["point"] < 0), None)
+                title = f"{group} {law.upper()}"
+                if spec.sample == "grid":
+                    xs, ys = pars[x].grid(), pars[y].grid()
+                    grid = np.full((len(ys), len(xs)), np.nan)
+                    for s in ok:
+                        i, j = ys.index(s["values"][y]), xs.index(s["values"][x])
+                        grid[i, j] = s[idx] if np.isnan(grid[i, j]) else min(grid[i, j], s[idx])
+                    finite = grid[np.isfinite(grid)]
+                    norm = _norm(finite)
+                    im = ax.imshow(grid, origin="lower", aspect="auto", cmap="viridis_r", norm=norm)
+                    ax.set_xticks(range(len(xs)), [f"{v:.3g}" for v in xs], rotation=45)
+                    ax.set_yticks(range(len(ys)), [f"{v:.3g}" for v in ys])
+                    if grid.size <= 64:
+                        for i in range(len(ys)):
+                            for j in range(len(xs)):
+                                if np.isfinite(grid[i, j]):
+                                    light = im.norm(grid[i, j]) > 0.5   # viridis_r: high values are dark
+                                    ax.text(j, i, f"{grid[i, j]:.3g}", ha="center", va="center", fontsize=7,
+                                            color="w" if light else "k")
+                    if any(len(p.grid()) > 1 for p in spec.parameters if p.name not in (x, y)):
+                        title += " (best over the others)"
+                    if len(spec.seeds) > 1:
+                        title += f", mean of {len(spec.seeds)} seeds"
+                else:
+                    vals = np.array([s[idx] for s in ok])
+                    norm = _norm(vals)
+                    im = ax.scatter([s["values"][x] for s in ok], [s["values"][y] for s in ok], c=vals, s=14,
+                                    cmap="viridis_r", norm=norm)
+                    for p, setter in ((pars[x], ax.set_xscale), (pars[y], ax.set_yscale)):
+                        if p.kind in ("logspace", "loguniform"):
+                            setter("log")
+                if base and base[idx] is not None:
+                    title += f"\nbaseline {base[idx]:.3g}"
+                fig.colorbar(im, ax=ax, label=idx.replace("_deg", " [deg]").replace("l2_", "L2 ").replace("_", "-"))
+                ax.set_xlabel(x)
+                ax.set_ylabel(y)
+                ax.set_title(title, fontsize=9)
+            fig.tight_layout()
+            f = out / f"heatmap_{idx}.png"
+            fig.savefig(f, dpi=110)
+            plt.close(fig)
+            files.append(f)
     have_both = any(s["l2_4_5_deg"] is not None for s in stats)
     if groups and have_both:
         fig, axes = plt.subplots(1, len(groups), figsize=(5.5 * len(groups), 4.4), squeeze=False)
         for ax, group in zip(axes[0], groups):
-            for law in sorted({s["law"] for s in stats if s["group"] == group}):
+            for i, law in enumerate(laws):
+                color = f"C{i}"
                 pts = [s for s in stats if s["group"] == group and s["law"] == law and s["point"] >= 0
                        and s["l2_4_5_deg"] is not None and s["l2_0_5_deg"] is not None]
                 if pts:
-                    sc = ax.scatter([s["l2_0_5_deg"] for s in pts], [s["l2_4_5_deg"] for s in pts], s=10,
-                                    alpha=0.5, label=law.upper())
+                    ax.scatter([s["l2_0_5_deg"] for s in pts], [s["l2_4_5_deg"] for s in pts], s=10,
+                               alpha=0.45, color=color, label=law.upper())
                     front = pareto(pts)
                     ax.plot([s["l2_0_5_deg"] for s in front], [s["l2_4_5_deg"] for s in front], "-o", ms=4,
-                            color=sc.get_facecolor()[0], alpha=1.0)
+                            color=color, label=f"{law.upper()} Pareto front")
                 for b in (s for s in stats if s["group"] == group and s["law"] == law and s["point"] < 0):
                     if b["l2_4_5_deg"] is not None:
-                        ax.scatter([b["l2_0_5_deg"]], [b["l2_4_5_deg"]], marker="*", s=160, edgecolor="k",
-                                   label=f"{law.upper()} baseline", zorder=5)
+                        ax.scatter([b["l2_0_5_deg"]], [b["l2_4_5_deg"]], marker="*", s=180, color=color,
+                                   edgecolor="k", label=f"{law.upper()} baseline (the file's gains)", zorder=5)
             ax.set_yscale("log")
             ax.set_xlabel("L2 0-5 s [deg] (transient)")
             ax.set_ylabel("L2 4-5 s [deg] (stationary)")
-            ax.set_title(f"{group}: Pareto front", fontsize=9)
+            ax.set_title(f"{group}: transient vs stationary", fontsize=9)
             ax.grid(True, alpha=0.3, which="both")
             ax.legend(fontsize=7)
         fig.tight_layout()

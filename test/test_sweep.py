@@ -8,6 +8,7 @@ three runs.
 
 import json
 import math
+import re
 
 import numpy as np
 import pytest
@@ -115,10 +116,10 @@ def test_expansion_counts_and_identity():
     assert len(runs) == 2 * (1 + 4) * 3          # laws x (baseline + 2x2 grid) x seeds
     assert [r["run_id"] for r in runs] == list(range(len(runs)))
     assert len({r["run_key"] for r in runs}) == len(runs)
-    grid = [r for r in runs if r["point"] == 3 and r["law"] == "he2" and r["seed"] == 0][0]
+    grid = next(r for r in runs if r["point"] == 3 and r["law"] == "he2" and r["seed"] == 0)
     assert grid["controller"]["he2.kv_nm"][0] == 3.0 and grid["controller"]["he2.alpha_s_per_deg"][0] == 0.02
     assert grid["controller"]["he2.kv_nm"][1:] == [1.4, 0.04]    # the file's other joints (Table III)
-    base = [r for r in runs if r["point"] == -1 and r["law"] == "he1"][0]
+    base = next(r for r in runs if r["point"] == -1 and r["law"] == "he1")
     assert base["values"] == {} and base["controller"]["he1.kv_nm"] == [3.0, 0.5, 0.1]
     assert [r["run_key"] for r in sw.expand(spec)] == [r["run_key"] for r in runs]   # stable
 
@@ -215,6 +216,30 @@ def test_resume_after_a_crash_keeps_the_flushed_rows(tmp_path, monkeypatch):
     assert rest.ran == 2 and len(rest.rows) == 5 and len({r["run_key"] for r in rest.rows}) == 5
 
 
+def test_a_lost_worker_stops_the_sweep_and_resume_finishes_it(tmp_path, monkeypatch):
+    import os
+
+    spec = spec_of()
+    out = tmp_path / "out"
+    real = sw._run_one
+
+    def dying(run):
+        if run["point"] == 2:
+            os._exit(1)   # the worker process dies (the pool's workers fork from this process)
+        return real(run)
+
+    monkeypatch.setattr(sw, "_run_one", dying)
+    with pytest.raises(RuntimeError) as info:
+        sw.sweep(spec, out, workers=1, chunk=1, progress=False)
+    text = str(info.value)
+    assert "\n" not in text and "BrokenProcessPool" in text and "--resume continues" in text
+    kept = sw.read_table(out)
+    assert 1 <= len(kept) <= 3 and all(r["point"] != 2 for r in kept)
+    monkeypatch.setattr(sw, "_run_one", real)
+    rest = sw.sweep(spec, out, workers=1, resume=True, progress=False)
+    assert rest.ran == 5 - len(kept) and len(rest.rows) == 5
+
+
 # -- runs that go wrong --------------------------------------------------------------------------
 
 def test_a_diverging_run_is_recorded_with_its_status(tmp_path):
@@ -276,7 +301,8 @@ def test_the_command_writes_table_csv_plots_and_bags(tmp_path, capsys):
     assert info.value.code == 0
     text = capsys.readouterr().out
     assert "3 runs in the spec; 3 run now on process pool of 2" in text
-    assert "baseline he1" in text and " 1. he1" in text and " 2. he1" in text
+    assert "baseline he1" in text and re.search(r" 1\.[ *]he1", text) and re.search(r" 2\.[ *]he1", text)
+    assert re.search(r"\d of 2 he1 points \(\*\) beat its baseline", text)
     rows = sw.read_table(out / sw.RESULTS)
     assert len(rows) == 3 and all(r["status"] == "ok" for r in rows)
     assert all(r["l2_4_5_deg"] is not None for r in rows)
