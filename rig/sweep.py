@@ -880,19 +880,19 @@ def sweep(spec: Spec, out, workers=None, scheduler=None, resume=False, limit=Non
     if have and not resume:
         raise RuntimeError(f"{out} already holds results of a sweep ({len(have)} runs): "
                            "--resume to continue it, or choose another --out")
-    out.mkdir(parents=True, exist_ok=True)
-    if spec.raw:
-        (out / "spec.yaml").write_text(yaml.safe_dump(spec.raw, sort_keys=False))
     done = {r["run_key"] for r in have}
     todo = [r for r in runs if r["run_key"] not in done]
     skipped = len(runs) - len(todo)
     if limit is not None:
         todo = todo[:max(0, int(limit))]
+    t0 = time.monotonic()
+    pool = Pool(workers, scheduler) if todo else None   # before anything is written: it may fail
+    out.mkdir(parents=True, exist_ok=True)
+    if spec.raw:
+        (out / "spec.yaml").write_text(yaml.safe_dump(spec.raw, sort_keys=False))
     bar = Progress(len(todo), enabled=progress, stream=stream)
     writer = Writer(out, columns(spec))
-    t0 = time.monotonic()
     ran, interrupted = [0], False
-    pool = Pool(workers, scheduler) if todo else None
     try:
         if todo:
             _drive(pool, todo, writer, bar, chunk, ran)
