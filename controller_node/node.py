@@ -56,8 +56,9 @@ class ControllerNode(Node):
         self.msg_torque, self.msg_raw = Float64MultiArray(), Float64MultiArray()
         if self.lockstep:
             self.out_torque = HoldUntilMatched(self, self.pub_torque, 1 + observers)
+            self.out_raw = HoldUntilMatched(self, self.pub_raw, observers)
         else:
-            self.out_torque = self.pub_torque
+            self.out_torque, self.out_raw = self.pub_torque, self.pub_raw
             self.create_timer(self.robot["sample_period_s"], self._on_tick)
         self._publish_status()
 
@@ -75,7 +76,7 @@ class ControllerNode(Node):
         tau, raw = self.regulator.command(self.q, self.qd)
         self.msg_torque.data = tau.tolist()
         self.msg_raw.data = raw.tolist()
-        self.pub_raw.publish(self.msg_raw)
+        self.out_raw.publish(self.msg_raw)
         self.out_torque.publish(self.msg_torque)
 
     def _validate(self, params):

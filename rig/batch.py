@@ -27,8 +27,9 @@ Stochastic influences (:class:`Influences`, all off by default)
     σ × peak torque of the joint, drawn per sample and held over the period, added to
     the command before the drive's own clamp.
 
-These are batch-engine features: the graph's plant node has no parameters for them
-(yet), so bitwise agreement with a lockstep run holds with the influences off.
+The draws are made by :mod:`robot_sim_node.influences`, which the plant node uses too
+(parameters ``seed``, ``q0_dither_counts``, ``friction_variation``,
+``torque_noise_frac``), so a lockstep run and a batch run with one seed agree bit for bit.
 """
 
 from __future__ import annotations
@@ -49,12 +50,11 @@ class Influences:
     torque_noise_frac: float = 0.0
 
     def __post_init__(self):
-        for f in fields(self):
-            v = getattr(self, f.name)
-            if not isinstance(v, (int, float)) or isinstance(v, bool) or not np.isfinite(v) or v < 0:
-                raise ValueError(f"influence {f.name} must be a finite number >= 0, got {v!r}")
-        if self.q0_dither_counts > 1.0:
-            raise ValueError(f"q0_dither_counts must be <= 1 (within one count), got {self.q0_dither_counts}")
+        from robot_sim_node.influences import check
+
+        reason = check(self.q0_dither_counts, self.friction_variation, self.torque_noise_frac)
+        if reason:
+            raise ValueError(reason)
 
     @classmethod
     def of(cls, value) -> "Influences":
@@ -209,6 +209,7 @@ def run_experiment(config, law=None, target_deg=None, duration_s: float = 5.0, s
     from robot_sim_node.dynamics import build_model
     from robot_sim_node.encoder import quantize
     from robot_sim_node.friction import Friction
+    from robot_sim_node.influences import draw as draw_influences
     from robot_sim_node.plant import Plant
 
     from .experiment import Experiment, load_experiment
@@ -233,26 +234,16 @@ def run_experiment(config, law=None, target_deg=None, duration_s: float = 5.0, s
     friction_dict = overrides.get("friction") or exp.plant["friction"]
     gravity_nm = overrides.get("gravity_nm") if overrides.get("gravity_nm") is not None else exp.plant["gravity_nm"]
 
-    # Independent streams: switching one influence on does not change another's draws.
-    s_q0, s_fr, s_tau = (np.random.default_rng(s) for s in np.random.SeedSequence(int(seed)).spawn(3))
-
-    # The plant, exactly as robot_sim_node builds it.
+    # The plant, exactly as robot_sim_node builds it (influences drawn by the same core).
+    draws = draw_influences(int(seed), cpr, robot["torque_limit_nm"], **infl.as_dict())
     model = build_model(robot)
     if gravity_nm is not None:
         model.gravity_nm = np.asarray(gravity_nm, dtype=float)
-    friction = Friction.from_dict(friction_dict, exp.plant["friction_scale"])
-    factors = np.ones(n)
-    if infl.friction_variation > 0:
-        factors = np.maximum(0.0, 1.0 + infl.friction_variation * s_fr.standard_normal(n))
-        friction = Friction(friction.viscous_nms_per_rad * factors, friction.coulomb_nm * factors,
-                            friction.static_nm * factors, friction.stribeck_velocity_rad_per_s)
-    q0 = None
-    if infl.q0_dither_counts > 0:
-        q0 = infl.q0_dither_counts * s_q0.random(n) * (2.0 * np.pi / np.asarray(cpr, dtype=float))
+    friction = draws.friction(Friction.from_dict(friction_dict, exp.plant["friction_scale"]))
+    factors, q0 = draws.friction_factors, draws.q0_rad
     plant = Plant(model, friction, robot["torque_limit_nm"], T, steps, q0_rad=q0)
     estimator = BackwardDifference(cpr, T)  # as encoder_node
     reg = regulator(exp.controller, robot)  # as controller_node
-    noise_sd = infl.torque_noise_frac * np.asarray(robot["torque_limit_nm"], dtype=float)
 
     N = int(round(duration_s / T))
     arr = {k: np.empty((N, n)) for k in ("q", "qd", "q_est", "qd_est", "tau_cmd", "tau_raw", "tau_applied")}
@@ -266,7 +257,7 @@ def run_experiment(config, law=None, target_deg=None, duration_s: float = 5.0, s
         counts_log[k] = counts
         arr["q_est"][k], arr["qd_est"][k] = q_est, qd_est
         arr["tau_cmd"][k], arr["tau_raw"][k] = tau, raw
-        plant.step(tau + s_tau.standard_normal(n) * noise_sd if infl.torque_noise_frac > 0 else tau)
+        plant.step(draws.noisy_command(tau))
         arr["tau_applied"][k] = plant.tau_applied
     wall = time.perf_counter() - t0
 

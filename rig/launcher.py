@@ -113,13 +113,17 @@ def cmd_run(args) -> int:
     return 0
 
 
-def run_graph(args, cfg_path, robot, values, bag_dir) -> dict:
-    """Start the recorder (if any) and the nodes, follow the run, stop everything."""
+def run_graph(args, cfg_path, robot, values, bag_dir, extra=None) -> dict:
+    """Start the recorder (if any) and the nodes, follow the run, stop everything.
+
+    ``extra``: more parameters per node name, merged into the run's override file.
+    """
     import tempfile
 
     from .processes import Child
 
     log_dir = args.log_dir or Path(tempfile.mkdtemp(prefix="rig_run_"))
+    log_dir.mkdir(parents=True, exist_ok=True)
     env = ros_env(args.domain_id)
     n_samples = int(round(args.duration / robot["sample_period_s"]))
     lockstep = args.mode == "lockstep"
@@ -127,7 +131,10 @@ def run_graph(args, cfg_path, robot, values, bag_dir) -> dict:
     # Node-specific entries of a parameter file beat `-p` overrides, so the run's own
     # settings go into a second file, which wins over the first.
     overrides = log_dir / "overrides.yaml"
-    overrides.write_text(json.dumps(run_overrides(values, args.mode, n_samples, args.rate_factor, observers)))
+    sections = run_overrides(values, args.mode, n_samples, args.rate_factor, observers)
+    for node, params in (extra or {}).items():
+        sections.setdefault(node, {"ros__parameters": {}})["ros__parameters"].update(params)
+    overrides.write_text(json.dumps(sections))
     children, recorder = [], None
     try:
         if bag_dir is not None:
@@ -151,7 +158,14 @@ def run_graph(args, cfg_path, robot, values, bag_dir) -> dict:
 
                 wait_recorder_ready(recorder.popen, received=not lockstep, spin=spin)
 
-        return monitor(watched, robot, values, n_samples, args.mode, args.domain_id, before_enable)
+        def after_run():
+            if recorder is not None and lockstep:
+                # While the writers and the monitor's readers still live: the graph still
+                # finishes sample N (its outputs wait for every observer), and DDS repairs
+                # what the recorder's queues dropped only while the writers exist.
+                drain_recorder(recorder.popen, n_samples + 1)
+
+        return monitor(watched, robot, values, n_samples, args.mode, args.domain_id, before_enable, after_run)
     except RuntimeError as exc:
         return {"error": str(exc)}
     finally:
@@ -159,7 +173,40 @@ def run_graph(args, cfg_path, robot, values, bag_dir) -> dict:
         if recorder is not None:
             from .recorder import stop_recorder_process
 
+            if not lockstep:
+                drain_recorder(recorder.popen)
             stop_recorder_process(recorder.popen)
+
+
+def drain_recorder(proc, expected=None, timeout_s: float = 30.0) -> None:
+    """Let the recorder write what DDS already delivered before it is stopped.
+
+    In lockstep a run outpaces the recorder, which still holds samples in its queues
+    (or waits for DDS to resend what its shared-memory queue dropped) when the last one
+    is simulated: wait until it has received ``expected`` messages on every sample topic. In realtime (``expected`` None) wait until its counts stop
+    moving for 0.3 s. Either way at most ``timeout_s``.
+    """
+    from .recorder import recorder_status
+
+    topics = (contract.TRUE_JOINT_STATES, contract.ENCODER_COUNTS, contract.JOINT_STATES,
+              contract.DEFAULT_COMMAND_TOPIC, contract.controller_topic(contract.CONTROLLER_TORQUE_RAW))
+    if expected is not None:
+        topics += (contract.CLOCK,)
+    deadline = time.monotonic() + timeout_s
+    last, still_since = None, time.monotonic()
+    received = {}
+    while time.monotonic() < deadline and proc.poll() is None:
+        received = recorder_status(proc, topics)["received"]
+        if expected is not None and all(received[t] >= expected for t in topics):
+            return
+        if received != last:
+            last, still_since = received, time.monotonic()
+        elif expected is None and time.monotonic() - still_since > 0.3:
+            return
+        time.sleep(0.02)
+    if expected is not None:
+        short = {t: n for t, n in received.items() if n < expected}
+        print(f"rig run: warning: the recorder has fewer than {expected} messages on {short}", file=sys.stderr)
 
 
 def run_overrides(values: dict, mode: str, n_samples: int, rate_factor: float, observers: int = 1) -> dict:
@@ -179,7 +226,7 @@ def run_overrides(values: dict, mode: str, n_samples: int, rate_factor: float, o
 
 
 def monitor(children, robot: dict, values: dict, n_samples: int, mode: str, domain_id,
-            before_enable=None) -> dict:
+            before_enable=None, after_run=None) -> dict:
     """Wait for the graph, enable the drives, follow the run to its last sample, summarise it.
 
     Connected means: the monitor sees the counts, estimate and command topics each with
@@ -192,6 +239,7 @@ def monitor(children, robot: dict, values: dict, n_samples: int, mode: str, doma
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from sensor_msgs.msg import JointState
+    from rosgraph_msgs.msg import Clock
     from std_msgs.msg import Float64MultiArray, Int32MultiArray
 
     from .param import ParamClient
@@ -223,6 +271,9 @@ def monitor(children, robot: dict, values: dict, n_samples: int, mode: str, doma
         node.create_subscription(Float64MultiArray, contract.DEFAULT_COMMAND_TOPIC, on_command, deep)
         node.create_subscription(Int32MultiArray, contract.ENCODER_COUNTS, lambda m: None, deep, raw=True)
         node.create_subscription(JointState, contract.JOINT_STATES, lambda m: None, deep, raw=True)
+        node.create_subscription(Float64MultiArray, contract.controller_topic(contract.CONTROLLER_TORQUE_RAW),
+                                 lambda m: None, deep, raw=True)
+        node.create_subscription(Clock, contract.CLOCK, lambda m: None, deep, raw=True)
         executor = SingleThreadedExecutor()
         executor.add_node(node)
 
@@ -265,6 +316,8 @@ def monitor(children, robot: dict, values: dict, n_samples: int, mode: str, doma
                              f"sample {n_samples}")
         if problem:
             return {"error": f"{problem} ({state['count']} of {n_samples} samples)"}
+        if after_run is not None:
+            after_run()
         err_deg = np.degrees(target - state["last"])
         return {
             "law": values["law"],

@@ -167,8 +167,16 @@ def make_recorder_node(output, topics=None, all_topics=False, use_sim_time=False
                 pubs = self.get_publishers_info_by_topic(name)
                 if not pubs:
                     continue
-                rel = ReliabilityPolicy.RELIABLE if all(
-                    p.qos_profile.reliability == ReliabilityPolicy.RELIABLE for p in pubs) else ReliabilityPolicy.BEST_EFFORT
+                # Decide on known values only: while discovery is still filling in a
+                # publisher's QoS it reads as unknown, and re-subscribing on that would
+                # drop the messages in flight (seen: a lockstep bag missing 500 estimates).
+                known_rel = (ReliabilityPolicy.RELIABLE, ReliabilityPolicy.BEST_EFFORT)
+                known_dur = (DurabilityPolicy.VOLATILE, DurabilityPolicy.TRANSIENT_LOCAL)
+                if not all(p.qos_profile.reliability in known_rel and p.qos_profile.durability in known_dur
+                           for p in pubs):
+                    continue
+                rel = ReliabilityPolicy.BEST_EFFORT if any(
+                    p.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT for p in pubs) else ReliabilityPolicy.RELIABLE
                 dur = DurabilityPolicy.TRANSIENT_LOCAL if all(
                     p.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in pubs) else DurabilityPolicy.VOLATILE
                 current = self.subs.get(name)

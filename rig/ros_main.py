@@ -63,7 +63,7 @@ class HoldUntilMatched:
 
     def __init__(self, node, publisher, min_subscriptions: int = 1):
         self.publisher = publisher
-        self.min_subscriptions = max(1, int(min_subscriptions))
+        self.min_subscriptions = int(min_subscriptions)
         self.pending = None
         from rclpy.clock import Clock, ClockType
 

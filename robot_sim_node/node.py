@@ -13,7 +13,9 @@ monitor) that every output waits for before it goes out. The truth is stamped wi
 the simulated time k·T in both modes; after
 ``max_samples`` steps (0 = no limit) the plant stops stepping.
 
-Parameters: ``robot``, ``substeps``, ``friction_scale`` (read-only);
+Parameters: ``robot``, ``substeps``, ``friction_scale``, ``seed`` and the stochastic
+influences ``q0_dither_counts``, ``friction_variation``, ``torque_noise_frac``
+(read-only; see influences.py);
 ``enabled`` (drives on: with false the brake holds the arm where it is and the
 physics does not advance, so ``rig run`` can start the experiment once the graph is
 connected), ``command_topic`` and ``gravity_nm`` (the plant's true gravity
@@ -38,6 +40,7 @@ from rig import contract
 from rig.robots import load_robot
 from rig.ros_main import declare_lockstep, run_node
 
+from . import influences
 from .dynamics import build_model
 from .encoder import quantize
 from .friction import Friction
@@ -71,8 +74,15 @@ class RobotSimNode(Node):
         self.declare_parameter("gravity_nm", [float(v) for v in model.gravity_nm],
                                ParameterDescriptor(description="true gravity coefficients [N m]"))
         model.gravity_nm = np.asarray(self.get_parameter("gravity_nm").value, dtype=float)
-        self.plant = Plant(model, Friction.from_dict(robot["friction"], fscale), robot["torque_limit_nm"],
-                           robot["sample_period_s"], substeps)
+        seed = self.declare_parameter("seed", 0, ParameterDescriptor(
+            description="seed of the stochastic influences", **ro)).value
+        sizes = {name: self.declare_parameter(name, 0.0, ParameterDescriptor(
+            description=f"stochastic influence {name} (robot_sim_node/influences.py); 0: off", **ro)).value
+            for name in influences.NAMES}
+        self.draws = influences.draw(seed, robot["counts_per_rev"], robot["torque_limit_nm"], **sizes)
+        friction = self.draws.friction(Friction.from_dict(robot["friction"], fscale))
+        self.plant = Plant(model, friction, robot["torque_limit_nm"], robot["sample_period_s"], substeps,
+                           q0_rad=self.draws.q0_rad)
         self.command = np.zeros(robot["n"])
         self.enabled = self.get_parameter("enabled").value
         self.qos = qos
@@ -105,7 +115,7 @@ class RobotSimNode(Node):
             return
         self.command = np.asarray(msg.data, dtype=float)
         if self.mode == "lockstep" and self.started and self._may_step():
-            self.plant.step(self.command)
+            self.plant.step(self.draws.noisy_command(self.command))
             if self.rate_factor > 0:
                 self._pace_until(self._wall0 + self.plant.t_s / self.rate_factor)
             else:
@@ -116,7 +126,7 @@ class RobotSimNode(Node):
 
     def _on_tick(self):
         if self._may_step():
-            self.plant.step(self.command)
+            self.plant.step(self.draws.noisy_command(self.command))
         self._publish_sample()
 
     def _publish_sample(self):
@@ -135,6 +145,7 @@ class RobotSimNode(Node):
     def _lockstep_start(self):
         if self.enabled and self.pub_counts.get_subscription_count() >= 1 + self.observers \
                 and self.pub_truth.get_subscription_count() >= self.observers \
+                and self.pub_clock.get_subscription_count() >= self.observers \
                 and self.sub_command.get_publisher_count() >= 1:
             self._start_timer.cancel()
             self.started = True

@@ -21,6 +21,7 @@ def rig_run(*args, domain_id, bag):
                           "--domain-id", str(domain_id), "--bag", str(bag), *args],
                          capture_output=True, text=True, timeout=150)
     assert out.returncode == 0, out.stderr[-2000:]
+    print(out.stderr)
     return json.loads(out.stdout)
 
 
@@ -49,7 +50,7 @@ def test_lockstep_graph_and_batch_engine_agree_bitwise(domain_id, tmp_path):
         counts[m.topic] = counts.get(m.topic, 0) + 1
     for topic in (contract.ENCODER_COUNTS, contract.JOINT_STATES, contract.TRUE_JOINT_STATES,
                   contract.DEFAULT_COMMAND_TOPIC, contract.controller_topic("torque_raw"), contract.CLOCK):
-        assert counts.get(topic) == 601, (topic, counts)
+        assert counts.get(topic) == 601, (topic, sorted(counts.items()))
 
 
 def test_realtime_run_is_recorded_in_a_bag_rosbags_opens(domain_id, tmp_path):
@@ -68,3 +69,21 @@ def test_realtime_run_is_recorded_in_a_bag_rosbags_opens(domain_id, tmp_path):
         assert topics.get(topic, 0) >= 600, (topic, topics)
     assert summary["analysis"]["l2_deg"] > 0
     assert summary["analysis"]["topics"][contract.TRUE_JOINT_STATES] >= 600
+
+
+def test_graph_runner_equals_batch_with_influences_and_calibration():
+    """rig.lockstep.run_experiment (what `rig reproduce --via-graph` runs) against the batch
+    engine, with every stochastic influence on and the calibrated plant: same bits."""
+    from rig import batch, lockstep
+    from rig.experiment import load_plant_overrides
+    from rig.robots import config_dir
+
+    calib = load_plant_overrides(config_dir() / "calibration" / "buap_3dof.yaml")
+    kw = dict(duration_s=0.75, seed=7, plant_overrides=calib,
+              influences={"q0_dither_counts": 1.0, "friction_variation": 0.02, "torque_noise_frac": 0.002})
+    g = lockstep.run_experiment("buap_45_45_90", law="he2", **kw)
+    b = batch.run_experiment("buap_45_45_90", law="he2", **kw)
+    for name in ("q", "qd", "counts", "q_est", "qd_est", "tau_cmd", "tau_raw", "tau_applied", "q_final"):
+        assert np.array_equal(getattr(g, name), getattr(b, name)), name
+    plain = batch.run_experiment("buap_45_45_90", law="he2", duration_s=0.75)
+    assert not np.array_equal(plain.q, b.q), "the influences and the calibration change the run"

@@ -1,0 +1,131 @@
+"""One experiment over DDS in lockstep, returned as the batch engine's :class:`Result`.
+
+``run_experiment`` takes the arguments of :func:`rig.batch.run_experiment` and runs
+the same experiment as the real node graph (composed: one process, one executor, real
+topics; or separate processes), recorded into a bag, which it reads back into a
+Result — so ``rig reproduce --via-graph`` compares the two engines on equal terms.
+With one seed, both give the same numbers bit for bit (the influences are drawn by
+:mod:`robot_sim_node.influences` in the plant node too).
+"""
+
+from __future__ import annotations
+
+import argparse
+import random
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from . import contract
+
+
+def run_experiment(config, law=None, target_deg=None, duration_s: float = 5.0, seed: int = 0,
+                   influences=None, plant_overrides=None, substeps=None, composed: bool = True,
+                   domain_id=None, keep_bag=None):
+    """Run one experiment through the lockstep graph; see :func:`rig.batch.run_experiment`.
+
+    ``composed``: the three nodes in one process (default) or in three. ``domain_id``:
+    default a random one in 1–100, so that concurrent runs rarely meet.
+    ``keep_bag``: a folder to keep the bag in (default: a temporary one, removed).
+    """
+    import time
+
+    import yaml
+
+    from .batch import Influences, Result
+    from .bag import open_bag
+    from .experiment import Experiment, load_experiment
+    from .launcher import run_graph
+
+    exp = config if isinstance(config, Experiment) else load_experiment(config)
+    changes = {}
+    if law is not None:
+        changes["law"] = law
+    if target_deg is not None:
+        changes["target_deg"] = [float(v) for v in target_deg]
+    if changes:
+        exp = exp.with_controller(**changes)
+    infl = Influences.of(influences)
+    robot = exp.robot
+    n, T = robot["n"], robot["sample_period_s"]
+    N = int(round(duration_s / T))
+    overrides = plant_overrides or {}
+    gravity_nm = overrides.get("gravity_nm") if overrides.get("gravity_nm") is not None else exp.plant["gravity_nm"]
+    steps = int(exp.plant["substeps"] if substeps is None else substeps)
+
+    with tempfile.TemporaryDirectory(prefix="rig_lockstep_") as tmp:
+        tmp = Path(tmp)
+        robot_ref = robot["path"]
+        if overrides.get("friction"):
+            # The plant reads friction from its robot file: give it one with the override.
+            data = yaml.safe_load(Path(robot["path"]).read_text())
+            data["friction"] = {k: [float(x) for x in v] for k, v in overrides["friction"].items()}
+            robot_ref = str(tmp / f"{robot['name']}_override.yaml")
+            Path(robot_ref).write_text(yaml.safe_dump(data))
+        plant = {"substeps": steps, "friction_scale": float(exp.plant["friction_scale"]), "seed": int(seed),
+                 "robot": robot_ref, **{k: float(v) for k, v in infl.as_dict().items()}}
+        if gravity_nm is not None:
+            plant["gravity_nm"] = [float(v) for v in gravity_nm]
+        values = dict(exp.controller)
+        extra = {contract.PLANT_NODE: plant,
+                 contract.ESTIMATOR_NODE: {"robot": robot_ref},
+                 contract.CONTROLLER_NODE: {"robot": robot_ref, **{k: v for k, v in values.items()}}}
+        cfg = tmp / "experiment.yaml"
+        cfg.write_text(yaml.safe_dump({"/**": {"ros__parameters": {"robot": robot_ref}}}))
+        bag_dir = Path(keep_bag) if keep_bag else tmp / "bag"
+        args = argparse.Namespace(log_dir=tmp / "logs", domain_id=domain_id or random.randint(1, 100),
+                                  duration=N * T, mode="lockstep", rate_factor=0.0, composed=composed)
+        t0 = time.perf_counter()
+        summary = run_graph(args, cfg, robot, values, bag_dir, extra)
+        wall = time.perf_counter() - t0
+        if summary.get("error"):
+            raise RuntimeError(f"lockstep graph run failed: {summary['error']}")
+        rows = _read_bag(open_bag(bag_dir), N, n)
+
+    return Result(
+        config=exp.path, robot=robot["name"], joint_names=list(robot["joint_names"]), law=values["law"],
+        target_deg=np.asarray(values["target_deg"], dtype=float), gains=_gains(values),
+        period_s=T, duration_s=N * T, substeps=steps, seed=int(seed), influences=infl.as_dict(),
+        plant={"gravity_nm": None if gravity_nm is None else [float(v) for v in gravity_nm]},
+        t=np.arange(N) * T, wall_s=wall, extra={"engine": "lockstep-graph", "composed": composed},
+        q_final=rows.pop("q_final"), qd_final=rows.pop("qd_final"), **rows,
+    )
+
+
+def _gains(values):
+    from controller_node.laws import GAIN_KEYS
+
+    group, keys = GAIN_KEYS[values["law"]]
+    return {k: list(values[f"{group}.{k}"]) for k in keys}
+
+
+def _read_bag(bag, N: int, n: int) -> dict:
+    """Per-sample arrays from a lockstep bag (one message per sample and topic, in order)."""
+    period_ns = None
+    truth = {}
+    seq = {contract.ENCODER_COUNTS: [], contract.JOINT_STATES: [],
+           contract.DEFAULT_COMMAND_TOPIC: [], contract.controller_topic("torque_raw"): []}
+    for m in bag.messages(decode=True):
+        if m.topic == contract.TRUE_JOINT_STATES:
+            t_ns = contract.stamp_to_ns(m.data.header.stamp)
+            truth.setdefault(t_ns, m.data)
+        elif m.topic in seq:
+            seq[m.topic].append(m.data)
+    stamps = sorted(truth)
+    period_ns = stamps[1] - stamps[0]
+    ks = [round(s / period_ns) for s in stamps]
+    if ks != list(range(N + 1)) or any(len(v) < N for v in seq.values()):
+        raise RuntimeError(f"incomplete lockstep bag: samples {ks[:3]}…{ks[-3:]}, "
+                           f"{ {t: len(v) for t, v in seq.items()} }")
+    tr = [truth[s] for s in stamps]
+    est = seq[contract.JOINT_STATES][:N]
+    return {
+        "q": np.array([m.position for m in tr[:N]]), "qd": np.array([m.velocity for m in tr[:N]]),
+        "tau_applied": np.array([m.effort for m in tr[1:N + 1]]),
+        "q_final": np.array(tr[N].position), "qd_final": np.array(tr[N].velocity),
+        "counts": np.array([list(m.data) for m in seq[contract.ENCODER_COUNTS][:N]], dtype=np.int64),
+        "q_est": np.array([m.position for m in est]), "qd_est": np.array([m.velocity for m in est]),
+        "tau_cmd": np.array([list(m.data) for m in seq[contract.DEFAULT_COMMAND_TOPIC][:N]]),
+        "tau_raw": np.array([list(m.data) for m in seq[contract.controller_topic("torque_raw")][:N]]),
+    }
