@@ -145,6 +145,35 @@ class Buap3Dof(_GravityCoefficients):
         a, b = self._g
         return a * (1.0 - math.cos(q[1])) + b * (1.0 - math.cos(q[1] + q[2]))
 
+    def mass_and_bias(self, q, qd):
+        """M(q) and C(q, q̇) q̇ + g(q) in plain floats (the integrator's stuck-joint path).
+
+        Returns
+        -------
+        M : tuple of 3 tuples of 3 floats [kg·m²]
+        bias : tuple of 3 floats [N·m]
+            The closed forms of :meth:`forward_dynamics`: (C q̇)1 = 2 q̇1 (h2 q̇2 + h3 q̇3), …
+        """
+        q2, q3 = q[1], q[2]
+        d1, d2, d3 = qd[0], qd[1], qd[2]
+        s2, c2 = math.sin(q2), math.cos(q2)
+        s23, c23 = math.sin(q2 + q3), math.cos(q2 + q3)
+        s3, c3 = math.sin(q3), math.cos(q3)
+        b = self._beta
+        r = self._l2 * s2 + self._lc3 * s23
+        m11 = (self._I1 + self._a2 * s2 * s2 + self._I2z * c2 * c2 + self._I3x * s23 * s23
+               + self._I3z * c23 * c23 + self._m3 * r * r)
+        m22 = self._m22 + 2.0 * b * c3
+        m23 = self._m23 + b * c3
+        h2 = self._h2a * s2 * c2 + self._h3a * s23 * c23 + b * math.sin(2.0 * q2 + q3)
+        h3 = self._h3a * s23 * c23 + b * s2 * c23
+        ga, gb = self._g
+        g3 = gb * s23
+        bias = (2.0 * d1 * (h2 * d2 + h3 * d3),
+                -h2 * d1 * d1 - b * s3 * (2.0 * d2 * d3 + d3 * d3) + ga * s2 + g3,
+                -h3 * d1 * d1 + b * s3 * d2 * d2 + g3)
+        return ((m11, 0.0, 0.0), (0.0, m22, m23), (0.0, m23, self._m23)), bias
+
     def forward_dynamics(self, q, qd, u):
         """q̈ = M(q)⁻¹ (u − C(q, q̇) q̇ − g(q)) in plain floats (the integrator's hot path).
 
@@ -264,6 +293,16 @@ class Sanchez2Dof(_GravityCoefficients):
     def potential_energy(self, q) -> float:
         """V(q) [J], zero at home."""
         return self._g[0] * (1.0 - math.cos(q[1]))
+
+    def mass_and_bias(self, q, qd):
+        """M(q) and C(q, q̇) q̇ + g(q) in plain floats; see :meth:`Buap3Dof.mass_and_bias`."""
+        s2, c2 = math.sin(q[1]), math.cos(q[1])
+        d1, d2 = qd[0], qd[1]
+        bsc = self._B * s2 * c2
+        m11 = self._m11 + self._B * s2 * s2
+        m12 = self._k12 * c2
+        bias = (2.0 * bsc * d1 * d2 - self._k12 * s2 * d2 * d2, -bsc * d1 * d1 + self._g[0] * s2)
+        return ((m11, m12), (m12, self._m22)), bias
 
     def forward_dynamics(self, q, qd, u):
         """q̈ = M⁻¹ (u − C q̇ − g) in plain floats; see :meth:`Buap3Dof.forward_dynamics`."""

@@ -81,13 +81,15 @@ class Plant:
         tau = self.clamp(tau_cmd_nm)
         self.tau_applied = tau
         h = self.dt_s / self.substeps
-        q, qd = self.q, self.qd
+        # The hot path works on tuples of floats (numpy's per-call overhead dominates at n = 3).
+        q, qd = tuple(self.q.tolist()), tuple(self.qd.tolist())
+        t = tuple(tau.tolist())
         for _ in range(self.substeps):
-            q, qd = self._substep(q, qd, tau, h)
-        self.q, self.qd = q, qd
+            q, qd = self._substep(q, qd, t, h)
+        self.q, self.qd = np.array(q), np.array(qd)
         self.k += 1
 
-    # -- internals -------------------------------------------------------------------------
+    # -- internals (q, qd, tau, directions: tuples of floats; stuck: tuple of bools) -------
 
     def _substep(self, q, qd, tau, h):
         remaining = h
@@ -95,20 +97,21 @@ class Plant:
         while remaining > 0.0:
             stuck, direction = self._mode(q, qd, tau)
             q1, qd1 = self._rk4(q, qd, tau, remaining, stuck, direction)
-            crossed = (direction != 0) & (qd1 * direction <= 0.0)
+            crossed = [d != 0.0 and v * d <= 0.0 for v, d in zip(qd1, direction)]
             taken = remaining
-            if crossed.any():
+            if True in crossed:
                 if splits < MAX_SPLITS:
-                    idx = np.flatnonzero(crossed)
-                    theta = qd[idx] / (qd[idx] - qd1[idx])
-                    frac = float(np.clip(theta.min(), 0.0, 1.0))
+                    idx = [i for i, c in enumerate(crossed) if c]
+                    theta = [qd[i] / (qd[i] - qd1[i]) for i in idx]
+                    tmin = math.nan if any(x != x for x in theta) else min(theta)
+                    frac = min(max(tmin, 0.0), 1.0)
                     if 1e-6 < frac < 1.0 - 1e-9:
                         taken = frac * remaining
                         q1, qd1 = self._rk4(q, qd, tau, taken, stuck, direction)
-                        crossed = (direction != 0) & (qd1 * direction <= 0.0)
-                        crossed[idx[np.argmin(theta)]] = True
+                        crossed = [d != 0.0 and v * d <= 0.0 for v, d in zip(qd1, direction)]
+                        crossed[idx[theta.index(tmin)]] = True
                     splits += 1
-                qd1 = self._project(q1, qd1, stuck | crossed)
+                qd1 = self._project(q1, qd1, [s or c for s, c in zip(stuck, crossed)])
             q, qd = q1, qd1
             remaining -= taken
             if remaining < 1e-15:
@@ -117,27 +120,30 @@ class Plant:
 
     def _mode(self, q, qd, tau):
         """Stuck set and frozen directions of motion at the start of a (sub)step."""
-        direction = np.sign(qd)
-        stuck = direction == 0
-        if not stuck.any():
-            return stuck, direction
-        fr = self.friction
-        M = self.model.mass_matrix(q)
-        base = tau - self.model.coriolis_matrix(q, qd) @ qd - self.model.gravity(q)
-        while stuck.any():
-            rhs = base - fr.sliding(qd, direction)
-            free = ~stuck
-            a = np.zeros_like(qd)
-            if free.any():
-                a[free] = np.linalg.solve(M[np.ix_(free, free)], rhs[free])
-            hold = rhs - M @ a  # torque friction must supply at the stuck joints
-            excess = np.where(stuck, np.abs(hold) - fr.static_nm, -np.inf)
-            i = int(np.argmax(excess))
-            if excess[i] <= 0.0:
+        direction = [1.0 if v > 0.0 else (-1.0 if v < 0.0 else (v if v != v else 0.0)) for v in qd]
+        stuck = [d == 0.0 for d in direction]
+        if True not in stuck:
+            return tuple(stuck), tuple(direction)
+        fr = self._fr
+        M, bias = self.model.mass_and_bias(q, qd)
+        base = [t - b for t, b in zip(tau, bias)]
+        n = len(q)
+        while True in stuck:
+            rhs = [r - (fv * v + d * (fc + (fs - fc) * math.exp(-(v / vs) ** 2)) if d else 0.0)
+                   for r, v, d, (fv, fc, fs, vs) in zip(base, qd, direction, fr)]
+            a = _solve_free(M, rhs, stuck)
+            best, i_best = -math.inf, -1
+            for i in range(n):
+                if stuck[i]:
+                    hold_i = rhs[i] - sum(M[i][j] * a[j] for j in range(n))
+                    excess = abs(hold_i) - fr[i][2]
+                    if excess > best:
+                        best, i_best, hold = excess, i, hold_i
+            if not best > 0.0:
                 break
-            stuck[i] = False
-            direction[i] = 1.0 if hold[i] > 0 else -1.0
-        return stuck, direction
+            stuck[i_best] = False
+            direction[i_best] = 1.0 if hold > 0 else -1.0
+        return tuple(stuck), tuple(direction)
 
     def _accel(self, q, qd, tau, stuck, direction):
         """q̈ as a tuple of floats for a frozen mode (stuck set, directions of motion)."""
@@ -146,26 +152,13 @@ class Plant:
             t - (fv * v + d * (fc + (fs - fc) * math.exp(-(v / vs) ** 2))) if d else t
             for t, v, d, (fv, fc, fs, vs) in zip(tau, qd, direction, fr)
         )
-        if not self._any_stuck(stuck):
+        if True not in stuck:
             return self.model.forward_dynamics(q, qd, u)
-        qa, qda = np.array(q), np.array(qd)
-        M = self.model.mass_matrix(qa)
-        rhs = np.array(u) - self.model.coriolis_matrix(qa, qda) @ qda - self.model.gravity(qa)
-        a = np.zeros(len(q))
-        free = ~stuck
-        if free.any():
-            a[free] = np.linalg.solve(M[np.ix_(free, free)], rhs[free])
-        return tuple(a.tolist())
+        M, bias = self.model.mass_and_bias(q, qd)
+        return tuple(_solve_free(M, [x - b for x, b in zip(u, bias)], stuck))
 
-    @staticmethod
-    def _any_stuck(stuck):
-        return bool(stuck.any())
-
-    def _rk4(self, q, qd, tau, h, stuck, direction):
-        """One RK4 step of size h [s] in a frozen mode; q, qd, the results: ndarrays (n,)."""
-        q0, v0 = tuple(q.tolist()), tuple(qd.tolist())
-        t = tuple(tau.tolist())
-        d = tuple(direction.tolist())
+    def _rk4(self, q0, v0, t, h, stuck, d):
+        """One RK4 step of size h [s] in a frozen mode; tuples of floats in and out."""
         hh = 0.5 * h
         a1 = self._accel(q0, v0, t, stuck, d)
         v2 = tuple(v + hh * a for v, a in zip(v0, a1))
@@ -175,26 +168,61 @@ class Plant:
         v4 = tuple(v + h * a for v, a in zip(v0, a3))
         a4 = self._accel(tuple(x + h * v for x, v in zip(q0, v3)), v4, t, stuck, d)
         h6 = h / 6.0
-        q1 = np.array([x + h6 * (w1 + 2.0 * w2 + 2.0 * w3 + w4) for x, w1, w2, w3, w4 in zip(q0, v0, v2, v3, v4)])
-        qd1 = np.array([v + h6 * (b1 + 2.0 * b2 + 2.0 * b3 + b4) for v, b1, b2, b3, b4 in zip(v0, a1, a2, a3, a4)])
-        qd1[stuck] = 0.0
+        q1 = tuple(x + h6 * (w1 + 2.0 * w2 + 2.0 * w3 + w4) for x, w1, w2, w3, w4 in zip(q0, v0, v2, v3, v4))
+        qd1 = tuple(0.0 if s else v + h6 * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
+                    for s, v, b1, b2, b3, b4 in zip(stuck, v0, a1, a2, a3, a4))
         return q1, qd1
 
     def _project(self, q, qd, constrained):
         """M-orthogonal projection of q̇ onto {q̇_i = 0 for i in constrained} (plastic impulse).
 
         Δq̇ = −M⁻¹ Jᵀ (J M⁻¹ Jᵀ)⁻¹ J q̇ with J the rows of the identity in ``constrained``;
-        the kinetic energy never increases.
+        the kinetic energy never increases. q, qd: tuples of floats; returns a tuple.
         """
-        idx = np.flatnonzero(constrained)
+        idx = np.flatnonzero(np.asarray(constrained, dtype=bool))
         if idx.size == 0:
             return qd
+        qd = np.array(qd)
         Minv = np.linalg.inv(self.model.mass_matrix(q))
         G = Minv[:, idx]
         impulse = np.linalg.solve(G[idx, :], qd[idx])
         out = qd - G @ impulse
         out[idx] = 0.0
-        return out
+        return tuple(out.tolist())
+
+
+def _solve_free(M, rhs, stuck):
+    """a with a_i = 0 where stuck and M_ff a_f = rhs_f on the free joints (floats, n ≤ a few).
+
+    Gaussian elimination with partial pivoting on the free block; returns a list of n floats.
+    """
+    n = len(rhs)
+    free = [i for i in range(n) if not stuck[i]]
+    a = [0.0] * n
+    k = len(free)
+    if k == 0:
+        return a
+    A = [[M[i][j] for j in free] + [rhs[i]] for i in free]
+    for c in range(k):
+        p = max(range(c, k), key=lambda r: abs(A[r][c]))
+        if p != c:
+            A[c], A[p] = A[p], A[c]
+        piv = A[c][c]
+        for r in range(c + 1, k):
+            f = A[r][c] / piv
+            if f != 0.0:
+                Ar, Ac = A[r], A[c]
+                for j in range(c, k + 1):
+                    Ar[j] -= f * Ac[j]
+    x = [0.0] * k
+    for c in range(k - 1, -1, -1):
+        s = A[c][k]
+        for j in range(c + 1, k):
+            s -= A[c][j] * x[j]
+        x[c] = s / A[c][c]
+    for i, v in zip(free, x):
+        a[i] = v
+    return a
 
 
 def energy(model, q, qd) -> float:
