@@ -7,13 +7,19 @@ Parameters: ``robot`` (read-only), ``law``, ``target_deg`` and the gains
 ``<group>.<name>`` of :data:`controller_node.settings.GAIN_PARAMETERS`. A set is
 validated as a whole in the on-set callback (rejected with its reason, leaving the
 node as it was) and applied in the post-set callback: the next sample uses it.
+
+Guards (rig/guard.py): a state whose position or velocity has the wrong length, a NaN or
+Inf, or beyond ``max_position_rad`` / ``max_speed_rad_s`` is dropped and counted. In
+realtime the controller withholds its command (publishes nothing) while its latest
+accepted state is older than ``state_timeout_samples`` of its own ticks, so the plant's
+watchdog takes over; it commands again at the next fresh state. /diagnostics ~1 Hz.
 """
 
 import json
 import sys
 
 import numpy as np
-from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from sensor_msgs.msg import JointState
@@ -21,7 +27,8 @@ from std_msgs.msg import Float64MultiArray, String
 
 from rig import contract
 from rig.robots import ConfigError, load_robot
-from rig.ros_main import HoldUntilMatched, declare_lockstep, run_node
+from rig.guard import Rejections, Watchdog, check_vector
+from rig.ros_main import Diagnostics, HoldUntilMatched, declare_lockstep, log_rejection, run_node
 
 from .settings import GAIN_PARAMETERS, check, describe, regulator
 
@@ -38,6 +45,19 @@ class ControllerNode(Node):
         for name in GAIN_PARAMETERS:
             self.declare_parameter(name, [0.0] * n, ParameterDescriptor(description=f"gain {name}, per joint"))
         self.lockstep, observers, qos = declare_lockstep(self)
+        ro = dict(read_only=True)
+        self.max_q = self.declare_parameter("max_position_rad", 1e4, ParameterDescriptor(
+            description="drop states with |q| beyond this", **ro, floating_point_range=[
+                FloatingPointRange(from_value=0.0, to_value=1e9)])).value
+        self.max_qd = self.declare_parameter("max_speed_rad_s", 1e3, ParameterDescriptor(
+            description="drop states with |q̇| beyond this", **ro, floating_point_range=[
+                FloatingPointRange(from_value=0.0, to_value=1e9)])).value
+        timeout = self.declare_parameter("state_timeout_samples", 8, ParameterDescriptor(
+            description="realtime: withhold commands when the state is older than this many samples (0: off)",
+            **ro, integer_range=[IntegerRange(from_value=0, to_value=1_000_000)])).value
+        self.rejections = Rejections()
+        self.watchdog = Watchdog(0 if self.lockstep else timeout)
+        self.withheld = 0
         self.values = {name: self.get_parameter(name).value for name in ("law", "target_deg", *GAIN_PARAMETERS)}
         reason = check(self.values, self.robot)
         if reason:
@@ -59,16 +79,41 @@ class ControllerNode(Node):
             self.out_raw = HoldUntilMatched(self, self.pub_raw, observers)
         else:
             self.out_torque, self.out_raw = self.pub_torque, self.pub_raw
-            self.create_timer(self.robot["sample_period_s"], self._on_tick)
+            self.create_timer(self.robot["sample_period_s"], self._on_timer)
+        self.diagnostics = Diagnostics(self, f"{contract.CONTROLLER_NODE}: state input", self._report)
         self._publish_status()
 
     def _on_state(self, msg):
         n = self.robot["n"]
-        if len(msg.position) == n and len(msg.velocity) == n:
-            self.q = np.asarray(msg.position, dtype=float)
-            self.qd = np.asarray(msg.velocity, dtype=float)
-            if self.lockstep:
-                self._on_tick()
+        q, reason = check_vector(msg.position, n, self.max_q)
+        if q is not None:
+            qd, reason = check_vector(msg.velocity, n, self.max_qd)
+        if reason:
+            log_rejection(self, self.rejections, "state", reason)
+            return
+        self.rejections.accept()
+        self.q, self.qd = q, qd
+        if self.watchdog.feed():
+            self.get_logger().warning("state is fresh again: commanding")
+        if self.lockstep:
+            self._on_tick()
+
+    def _on_timer(self):
+        if self.watchdog.tick():
+            self.get_logger().error(f"state stale for {self.watchdog.since} samples: withholding commands")
+        if self.watchdog.tripped:
+            self.withheld += 1
+            return
+        self._on_tick()
+
+    def _report(self):
+        values = {**self.rejections.values(), **self.watchdog.values(), "commands_withheld": self.withheld}
+        if self.watchdog.tripped:
+            return 2, f"state stale for {self.watchdog.since} samples: commands withheld", values
+        if self.rejections.total:
+            return 1, f"{self.rejections.total} malformed states dropped (last: {self.rejections.last_reason})", \
+                values
+        return 0, "ok", values
 
     def _on_tick(self):
         if self.q is None:

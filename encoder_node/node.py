@@ -5,18 +5,26 @@ Parameters: ``robot`` (read-only; the counts per revolution and T come from its 
 published at once. The estimate is stamped with the node's clock in realtime, and
 with k·T (k = samples received) in lockstep, so that a lockstep run's payloads are
 the same bytes every time.
+
+Guard (rig/guard.py): a reading of the wrong length, outside int32, or whose change from
+the last accepted one exceeds ``max_speed_rad_s`` × T (× the samples since, wrap-safe)
+is dropped and counted; the estimator never sees it. Counts on /diagnostics (~1 Hz).
 """
 
+import math
 import sys
 
-from rcl_interfaces.msg import ParameterDescriptor
+import numpy as np
+
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Int32MultiArray
 
 from rig import contract
 from rig.robots import load_robot
-from rig.ros_main import HoldUntilMatched, declare_lockstep, run_node
+from rig.guard import Rejections, check_counts
+from rig.ros_main import Diagnostics, HoldUntilMatched, declare_lockstep, log_rejection, run_node
 
 from .estimator import BackwardDifference
 
@@ -33,12 +41,26 @@ class EncoderNode(Node):
         self.pub = self.create_publisher(JointState, contract.JOINT_STATES, qos)
         self.out = HoldUntilMatched(self, self.pub, 1 + observers) if self.lockstep else self.pub
         self.k = 0
+        speed = self.declare_parameter("max_speed_rad_s", 100.0, ParameterDescriptor(
+            description="drop readings implying a faster joint than this", read_only=True,
+            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=1e6)])).value
+        self.max_jump = np.asarray(robot["counts_per_rev"], dtype=float) * speed * robot["sample_period_s"] \
+            / (2 * math.pi) if speed > 0 else None
+        self.previous, self.missed = None, 0
+        self.rejections = Rejections()
+        self.diagnostics = Diagnostics(self, f"{contract.ESTIMATOR_NODE}: counts input", self._report)
         self.create_subscription(Int32MultiArray, contract.ENCODER_COUNTS, self._on_counts, qos)
         self.msg = JointState(name=list(robot["joint_names"]))
 
     def _on_counts(self, msg):
-        if len(msg.data) != self.n:
+        jump = None if self.max_jump is None else self.max_jump * (1 + self.missed)
+        counts, reason = check_counts(msg.data, self.n, self.previous, jump)
+        if reason:
+            self.missed += 1
+            log_rejection(self, self.rejections, "counts", reason)
             return
+        self.rejections.accept()
+        self.previous, self.missed = counts, 0
         q, v = self.estimator.update(msg.data)
         m = self.msg
         if self.lockstep:
@@ -48,6 +70,12 @@ class EncoderNode(Node):
         self.k += 1
         m.position, m.velocity = q.tolist(), v.tolist()
         self.out.publish(m)
+
+    def _report(self):
+        r = self.rejections
+        if r.total:
+            return 1, f"{r.total} malformed counts dropped (last: {r.last_reason})", r.values()
+        return 0, "ok", r.values()
 
 
 def main(args=None):

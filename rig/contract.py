@@ -18,6 +18,9 @@ name                      type                        meaning
 ``~/reference``           sensor_msgs/JointState      q_d [rad] in force (controller)
 ``~/status``              std_msgs/String             JSON: law, gains, sample (controller)
 ``/clock``                rosgraph_msgs/Clock         simulated time (lockstep only)
+``/diagnostics``          diagnostic_msgs/            every node, ~1 Hz: rejected inputs, watchdogs,
+                          DiagnosticArray             publishers on the command topic (not a rig topic:
+                                                      never recorded by default, never in a payload)
 ========================  ==========================  =========================================
 """
 
@@ -29,6 +32,8 @@ TRUE_JOINT_STATES = "/sim/joint_states"
 CLOCK = "/clock"
 PARAMETER_EVENTS = "/parameter_events"
 ROSOUT = "/rosout"
+DIAGNOSTICS = "/diagnostics"
+DIAGNOSTICS_TYPE = "diagnostic_msgs/msg/DiagnosticArray"
 
 # Private (``~/``) topics of a controller node; the full name is /<namespace>/<node>/<suffix>.
 CONTROLLER_TORQUE = "~/torque_command"

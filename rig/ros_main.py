@@ -99,3 +99,47 @@ def declare_lockstep(node):
         integer_range=[IntegerRange(from_value=0, to_value=100)], read_only=True)).value
     lockstep = mode == "lockstep"
     return lockstep, observers, contract.rig_qos(contract.LOCKSTEP_QOS_DEPTH if lockstep else contract.QOS_DEPTH)
+
+
+class Diagnostics:
+    """Publish a node's health on ``contract.DIAGNOSTICS`` about once a second (wall clock).
+
+    ``report()`` returns ``(level, message, values)``: level 0 OK, 1 WARN, 2 ERROR (as
+    diagnostic_msgs/DiagnosticStatus), values a flat dict (stringified). A steady-clock
+    timer, so it also runs in lockstep (where the node's clock is simulated and only moves
+    with /clock); it touches no rig topic, so lockstep payloads stay the same bytes.
+    """
+
+    def __init__(self, node, name: str, report, period_s: float = 1.0):
+        from diagnostic_msgs.msg import DiagnosticArray
+        from rclpy.clock import Clock, ClockType
+
+        from . import contract
+
+        self.node, self.name, self.report = node, name, report
+        self.pub = node.create_publisher(DiagnosticArray, contract.DIAGNOSTICS, 10)
+        self._wall = Clock(clock_type=ClockType.SYSTEM_TIME)
+        self.timer = node.create_timer(period_s, self.publish, clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def publish(self) -> None:
+        from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+        level, message, values = self.report()
+        msg = DiagnosticArray()
+        msg.header.stamp = self._wall.now().to_msg()
+        msg.status = [DiagnosticStatus(
+            level=bytes([int(level)]), name=self.name, message=message,
+            hardware_id=self.node.get_fully_qualified_name(),
+            values=[KeyValue(key=str(k), value=str(v)) for k, v in values.items()])]
+        self.pub.publish(msg)
+
+
+def log_rejection(node, rejections, what: str, reason: str) -> None:
+    """Count a rejected input and log it, throttled by ``rejections`` (rig.guard.Rejections)."""
+    import time
+
+    if rejections.reject(reason, time.monotonic()):
+        n = rejections.take_unlogged()
+        node.get_logger().warning(
+            f"dropped {n} malformed {what} message(s) since the last report (last: {reason}); "
+            f"{rejections.total} in all")

@@ -21,6 +21,13 @@ physics does not advance, so ``rig run`` can start the experiment once the graph
 connected), ``command_topic`` and ``gravity_nm`` (the plant's true gravity
 coefficients: a value other than the robot file's nominal one is a gravity
 mismatch), settable while running.
+
+Guards (rig/guard.py, docs/reliability.md): a command of the wrong length, with NaN or
+Inf, or beyond ``command_limit_factor`` × the torque limit is dropped and counted; the
+plant keeps the last valid command (as if the message had been lost). In realtime, after
+``command_timeout_samples`` samples without a valid command the drives are disabled
+(zero torque) until a valid command arrives. On /diagnostics (~1 Hz): the counts, the
+watchdog, and every publisher on the command topic (more than one is reported).
 """
 
 import sys
@@ -38,7 +45,8 @@ from std_msgs.msg import Float64MultiArray, Int32MultiArray
 
 from rig import contract
 from rig.robots import load_robot
-from rig.ros_main import declare_lockstep, run_node
+from rig.guard import Rejections, Watchdog, check_vector
+from rig.ros_main import Diagnostics, declare_lockstep, log_rejection, run_node
 
 from . import influences
 from .dynamics import build_model
@@ -84,6 +92,16 @@ class RobotSimNode(Node):
         self.plant = Plant(model, friction, robot["torque_limit_nm"], robot["sample_period_s"], substeps,
                            q0_rad=self.draws.q0_rad)
         self.command = np.zeros(robot["n"])
+        factor = self.declare_parameter("command_limit_factor", 10.0, ParameterDescriptor(
+            description="reject commands beyond this many times the torque limit", floating_point_range=[
+                FloatingPointRange(from_value=1.0, to_value=1e6)], **ro)).value
+        self.command_bound = factor * np.asarray(robot["torque_limit_nm"], dtype=float)
+        timeout = self.declare_parameter("command_timeout_samples", 8, ParameterDescriptor(
+            description="realtime: zero torque after this many samples without a valid command (0: off)",
+            integer_range=[IntegerRange(from_value=0, to_value=1_000_000)], **ro)).value
+        self.rejections = Rejections()
+        self.watchdog = Watchdog(timeout if self.mode == "realtime" else 0)
+        self._publishers_seen = 1
         self.enabled = self.get_parameter("enabled").value
         self.qos = qos
         self.pub_counts = self.create_publisher(Int32MultiArray, contract.ENCODER_COUNTS, qos)
@@ -95,6 +113,7 @@ class RobotSimNode(Node):
         self.add_on_set_parameters_callback(self._validate)
         self.add_post_set_parameters_callback(self._apply)
         self.msg_clock = Clock()
+        self.diagnostics = Diagnostics(self, f"{contract.PLANT_NODE}: command input", self._report)
         if self.mode == "realtime":
             self.create_timer(robot["sample_period_s"], self._on_tick)
         else:
@@ -111,9 +130,14 @@ class RobotSimNode(Node):
         self.sub_command = self.create_subscription(Float64MultiArray, topic, self._on_command, self.qos)
 
     def _on_command(self, msg):
-        if len(msg.data) != self.robot["n"]:
+        command, reason = check_vector(msg.data, self.robot["n"], self.command_bound)
+        if reason:
+            log_rejection(self, self.rejections, "command", reason)
             return
-        self.command = np.asarray(msg.data, dtype=float)
+        self.rejections.accept()
+        self.command = command
+        if self.watchdog.feed():
+            self.get_logger().warning("commands are back: drives enabled again")
         if self.mode == "lockstep" and self.started and self._may_step():
             self.plant.step(self.draws.noisy_command(self.command))
             if self.rate_factor > 0:
@@ -125,9 +149,32 @@ class RobotSimNode(Node):
         return self.enabled and (self.max_samples == 0 or self.plant.k < self.max_samples)
 
     def _on_tick(self):
+        if self.watchdog.tick():
+            self.get_logger().error(
+                f"no valid command for {self.watchdog.since} samples: drives disabled (zero torque)")
+        command = self.command * 0.0 if self.watchdog.tripped else self.command
         if self._may_step():
-            self.plant.step(self.draws.noisy_command(self.command))
+            self.plant.step(self.draws.noisy_command(command))
         self._publish_sample()
+
+    def _report(self):
+        topic = self.sub_command.topic_name
+        pubs = sorted(f"{i.node_namespace.rstrip('/')}/{i.node_name}"
+                      for i in self.get_publishers_info_by_topic(topic))
+        if len(pubs) > 1 and len(pubs) != self._publishers_seen:
+            self.get_logger().warning(f"{len(pubs)} publishers on {topic}: {', '.join(pubs)}")
+        self._publishers_seen = len(pubs)
+        values = {"command_topic": topic, "command_publishers": len(pubs),
+                  "command_publisher_nodes": " ".join(pubs), "drive_enabled": self.enabled,
+                  **self.rejections.values(), **self.watchdog.values()}
+        if self.watchdog.tripped:
+            return 2, f"no command for {self.watchdog.since} samples: drives disabled (zero torque)", values
+        if len(pubs) > 1:
+            return 1, f"{len(pubs)} publishers on the command topic {topic}", values
+        if self.rejections.total:
+            return 1, f"{self.rejections.total} malformed commands dropped (last: {self.rejections.last_reason})", \
+                values
+        return 0, "ok", values
 
     def _publish_sample(self):
         p = self.plant

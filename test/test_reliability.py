@@ -1,0 +1,205 @@
+"""Reliability of the graph in real processes: malformed inputs dropped and counted on
+/diagnostics, the plant's command watchdog, the controller's stale-state watchdog, and
+killed nodes (docs/reliability.md). Each test removes its protection's effect if the
+protection is removed: a NaN would reach the truth's effort, the arm would keep the last
+torque, the controller would keep commanding."""
+
+import math
+import os
+import signal
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, Int32MultiArray
+
+from rig import contract
+
+pytestmark = pytest.mark.timeout(120)
+
+CMD = contract.DEFAULT_COMMAND_TOPIC
+GOOD = [1.0, 2.0, 0.5]
+TIMEOUT = 40
+BAD = [[math.nan, 0.0, 0.0], [0.0, math.inf, 0.0], [1.0, 2.0], [1.0, 2.0, 0.5, 0.0], [0.0, 1e9, 0.0]]
+
+
+class Probe:
+    """The test's node: records truth, estimates, commands and diagnostics."""
+
+    def __init__(self, graph):
+        self.graph = graph
+        node = graph.node
+        self.truth, self.states, self.commands, self.diag = [], [], [], {}
+        qos = contract.rig_qos()
+        node.create_subscription(JointState, contract.TRUE_JOINT_STATES, self.truth.append, qos)
+        node.create_subscription(JointState, contract.JOINT_STATES, self.states.append, qos)
+        node.create_subscription(Float64MultiArray, CMD, lambda m: self.commands.append(list(m.data)), qos)
+        node.create_subscription(DiagnosticArray, contract.DIAGNOSTICS, self._on_diag, 10)
+
+    def _on_diag(self, msg):
+        for s in msg.status:
+            self.diag[s.name.split(":")[0]] = (s.level[0] if isinstance(s.level, bytes) else s.level,
+                                               s.message, {kv.key: kv.value for kv in s.values})
+
+    def efforts(self):
+        return [np.array(m.effort) for m in self.truth]
+
+
+def _publisher_timer(graph, topic, msg_type, payload):
+    """Publish ``payload()`` (None: nothing) every 2.5 ms from the test node."""
+    pub = graph.node.create_publisher(msg_type, topic, contract.rig_qos())
+
+    def tick():
+        for data in payload():
+            pub.publish(msg_type(data=data))
+    return pub, graph.node.create_timer(0.0025, tick)
+
+
+def test_plant_drops_bad_commands_and_goes_safe_when_they_stop(graph):
+    # A longer timeout than the default 8 samples: this test's publisher is a Python timer
+    # on a loaded machine and may stall for tens of ms (the default is tested in test_guard).
+    graph.start_node(contract.PLANT_NODE, "-p", "enabled:=true", "-p", f"command_timeout_samples:={TIMEOUT}")
+    graph.rclpy_node()
+    probe = Probe(graph)
+    mode = {"send": [GOOD]}
+    _publisher_timer(graph, CMD, Float64MultiArray, lambda: mode["send"])
+    graph.wait(lambda: probe.truth and np.allclose(probe.efforts()[-1], GOOD), what="the plant applying GOOD")
+    # Every good command is followed by bad ones: the plant must keep applying GOOD.
+    seen = len(probe.truth)
+    mode["send"] = [GOOD, *BAD]
+    graph.wait(lambda: "robot_sim_node" in probe.diag and int(probe.diag["robot_sim_node"][2]["rejected"]) > 100,
+               what="rejections reported on /diagnostics")
+    efforts = probe.efforts()[seen:]
+    assert len(efforts) > 50 and all(np.allclose(e, GOOD) for e in efforts), \
+        [(i, e) for i, e in enumerate(efforts) if not np.allclose(e, GOOD)]
+    level, message, values = probe.diag["robot_sim_node"]
+    assert level == 1 and "malformed" in message
+    for key in ("rejected_nonfinite", "rejected_length", "rejected_magnitude"):
+        assert int(values[key]) > 0, values
+    assert values["watchdog_tripped"] == "False"
+    # Commands stop: within the timeout (8 samples, plus scheduling slack) the torque is zero.
+    mode["send"] = []
+    k_stop = len(probe.truth)
+    graph.wait(lambda: len(probe.truth) > k_stop + TIMEOUT + 40, what="samples after the commands stopped")
+    efforts = probe.efforts()[k_stop:]
+    first_zero = next(i for i, e in enumerate(efforts) if np.all(e == 0))
+    assert TIMEOUT - 5 <= first_zero <= TIMEOUT + 10, f"zero torque after {first_zero} samples"
+    assert all(np.all(e == 0) for e in efforts[first_zero:]), [e[0] for e in efforts]
+    graph.wait(lambda: probe.diag["robot_sim_node"][0] == 2, what="the watchdog reported on /diagnostics")
+    assert "drives disabled" in probe.diag["robot_sim_node"][1]
+    # Only bad commands: still safe (they do not feed the watchdog).
+    mode["send"] = BAD
+    k = len(probe.truth)
+    graph.wait(lambda: len(probe.truth) > k + 40, what="samples under bad commands")
+    assert all(np.all(e == 0) for e in probe.efforts()[k:])
+    # Commands return: the plant takes them again.
+    mode["send"] = [GOOD]
+    graph.wait(lambda: np.allclose(probe.efforts()[-1], GOOD), what="the plant taking commands again")
+    graph.wait(lambda: probe.diag["robot_sim_node"][0] != 2, what="the watchdog cleared on /diagnostics")
+    assert int(probe.diag["robot_sim_node"][2]["watchdog_trips"]) >= 1
+
+
+def test_estimator_drops_malformed_counts(graph):
+    graph.start_node(contract.ESTIMATOR_NODE)
+    graph.rclpy_node()
+    probe = Probe(graph)
+    pub = graph.node.create_publisher(Int32MultiArray, contract.ENCODER_COUNTS, contract.rig_qos(1000))
+    good = [[1000 + i, 2000 + 2 * i, -i] for i in range(20)]
+
+    def primed():  # until the estimator answers (both directions matched)
+        pub.publish(Int32MultiArray(data=good[0]))
+        return probe.states
+    graph.wait(primed, what="the estimator answering")
+    graph.wait(lambda: "encoder_node" in probe.diag, what="the estimator's diagnostics")
+    probe.states.clear()
+    bad = [[1, 2], [1, 2, 3, 4], [2**30, 0, 0]]  # short, long, a jump of ~2.6e5 rad/s
+    for i, counts in enumerate(good):
+        pub.publish(Int32MultiArray(data=counts))
+        if i % 4 == 1:
+            for b in bad:
+                pub.publish(Int32MultiArray(data=b))
+        n = len(probe.states)
+        graph.wait(lambda: len(probe.states) > n, what=f"the estimate of good reading {i}")
+    graph.wait(lambda: len(probe.states) >= len(good), what="estimates of the good counts")
+    graph.wait(lambda: "encoder_node" in probe.diag and probe.diag["encoder_node"][2]["rejected"] == str(
+        5 * len(bad)), what="the rejections on /diagnostics")
+    graph.wait(lambda: "encoder_node" in probe.diag and probe.diag["encoder_node"][0] == 1, what="a warning")
+    assert len(probe.states) == len(good)
+    v = np.array([s.velocity for s in probe.states])
+    assert np.all(np.abs(v) < 1.0), "an estimate came from a malformed reading"
+
+
+def test_controller_drops_malformed_states_and_withholds_on_stale_state(graph):
+    graph.start_node(contract.CONTROLLER_NODE)
+    graph.rclpy_node()
+    probe = Probe(graph)
+    good = {"position": [0.1, 0.2, 0.3], "velocity": [0.0, 0.0, 0.0]}
+    bad = [{"position": [math.nan, 0.2, 0.3], "velocity": [0.0] * 3},
+           {"position": [0.1, 0.2, 0.3], "velocity": [0.0, math.inf, 0.0]},
+           {"position": [0.1, 0.2], "velocity": [0.0] * 3},
+           {"position": [1e12, 0.2, 0.3], "velocity": [0.0] * 3}]
+    mode = {"send": [good]}
+    pub = graph.node.create_publisher(JointState, contract.JOINT_STATES, contract.rig_qos())
+
+    def tick():
+        for s in mode["send"]:
+            pub.publish(JointState(position=s["position"], velocity=s["velocity"]))
+    graph.node.create_timer(0.0025, tick)
+    graph.wait(lambda: len(probe.commands) > 20, what="commands from good states")
+    reference = probe.commands[-1]
+    mode["send"] = [good, *bad]
+    graph.wait(lambda: "controller_node" in probe.diag and int(probe.diag["controller_node"][2]["rejected"]) > 100,
+               what="rejected states on /diagnostics")
+    seen = len(probe.commands)
+    graph.wait(lambda: len(probe.commands) > seen + 20, what="more commands")
+    assert all(c == reference for c in probe.commands), "a malformed state reached the law"
+    # The state stops: after the timeout the controller commands nothing.
+    mode["send"] = []
+    n = len(probe.commands)
+    graph.wait(lambda: probe.diag["controller_node"][0] == 2, what="the stale state reported")
+    stopped = len(probe.commands)
+    assert stopped - n <= 8 + 10, f"{stopped - n} commands after the state stopped"
+    graph.wait(lambda: int(probe.diag["controller_node"][2]["commands_withheld"]) > 100, what="withheld commands")
+    assert len(probe.commands) == stopped
+    mode["send"] = [good]
+    graph.wait(lambda: len(probe.commands) > stopped + 10, what="commands again once the state is fresh")
+
+
+def _kill(child):
+    os.kill(child.popen.pid, signal.SIGKILL)
+    child.popen.wait(timeout=10)
+    child.stopped_by_us = True
+
+
+def test_killed_controller_plant_goes_safe_and_a_restarted_one_resumes(graph):
+    graph.start_rig(plant_enabled=True)
+    graph.rclpy_node()
+    probe = Probe(graph)
+    graph.wait(lambda: len(probe.truth) > 50 and np.any(probe.efforts()[-1] != 0), what="the arm driven")
+    controller = next(c for c in graph.children if c.name == contract.CONTROLLER_NODE)
+    _kill(controller)
+    k = len(probe.truth)
+    graph.wait(lambda: len(probe.truth) > k + 60, what="samples after the kill")
+    efforts = probe.efforts()[k:]
+    first_zero = next(i for i, e in enumerate(efforts) if np.all(e == 0))
+    assert first_zero <= 8 + 20 and all(np.all(e == 0) for e in efforts[first_zero:])
+    graph.wait(lambda: probe.diag.get("robot_sim_node", (0,))[0] == 2, what="the plant reporting drives disabled")
+    graph.start_node(contract.CONTROLLER_NODE, name="controller_node_2")
+    graph.wait(lambda: np.any(probe.efforts()[-1] != 0), timeout_s=30, what="the restarted controller driving")
+    graph.wait(lambda: probe.diag["robot_sim_node"][0] != 2, what="the watchdog cleared")
+
+
+def test_killed_estimator_controller_withholds_and_plant_goes_safe(graph):
+    graph.start_rig(plant_enabled=True)
+    graph.rclpy_node()
+    probe = Probe(graph)
+    graph.wait(lambda: len(probe.truth) > 50 and np.any(probe.efforts()[-1] != 0), what="the arm driven")
+    estimator = next(c for c in graph.children if c.name == contract.ESTIMATOR_NODE)
+    _kill(estimator)
+    graph.wait(lambda: probe.diag.get("controller_node", (0,))[0] == 2, what="the controller withholding")
+    graph.wait(lambda: probe.diag.get("robot_sim_node", (0,))[0] == 2, what="the plant's drives disabled")
+    n, k = len(probe.commands), len(probe.truth)
+    graph.wait(lambda: len(probe.truth) > k + 40, what="samples after")
+    assert len(probe.commands) == n
+    assert all(np.all(e == 0) for e in probe.efforts()[k:])
