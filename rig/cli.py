@@ -23,6 +23,7 @@ COMMAND_MODULES = (
     "rig.reproduce",  # reproduce
     "rig.calibrate",  # calibrate
     "rig.sweep",      # sweep
+    "rig.bench",      # bench
 )
 
 

@@ -1,0 +1,556 @@
+"""``rig bench``: how fast the rig runs on this machine, in one run, side by side.
+
+1. **realtime** — plant, estimator, controller and a recorder as separate processes
+   (60 s, 15 s with ``--quick``). A monitor node in this process timestamps every
+   message on arrival (``time.perf_counter_ns``) and reports, per node, the period
+   error of its output stream (|Δt − T|, p50/p99/max [µs]) and the periods longer
+   than 2T; the sample-to-command latency (truth of sample k published → the command
+   computed from sample k arrives) p50/p99 [µs]; the fraction of plant ticks whose
+   applied torque is the command of the preceding sample ("fresh") or of an older one
+   ("stale"); CPU % of one core and RSS per process (from /proc).
+
+   Which sample a command was computed from is found without touching the nodes: the
+   monitor replays the truth through the same cores (encoder quantisation, backward
+   difference, regulator) and matches the command values bit for bit.
+2. **lockstep** — real-time factor of ``rig run --mode lockstep --no-record`` with the
+   nodes in three processes and composed in one, from the difference of two runs of
+   different lengths (start-up cancels out).
+3. **batch** — real-time factor of one 5 s run of the batch engine; throughput of a
+   gain sweep (1,000 runs, or fewer timed and scaled with ``--quick``) on every core;
+   the peer a user would reach for — the same closed loop with the plant integrated by
+   ``scipy.integrate.solve_ivp`` (RK45, rtol 1e-8, restarted at every sample) — speed
+   ratio and accuracy of both against a reference (the plant's RK4 at h = 1e-5 s).
+
+Timings are noisy on a shared machine: the load average is part of the report.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import platform
+import random
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+DEFAULT_CONFIG = "buap_45_45_90.yaml"
+
+
+def register(sub) -> None:
+    p = sub.add_parser("bench", help="measure loop timing, lockstep and batch speed, against a solve_ivp peer",
+                       description=__doc__.split("\n\n")[0])
+    p.add_argument("--quick", action="store_true", help="short version (15 s realtime, fewer runs; < 90 s)")
+    p.add_argument("--json", action="store_true", help="print the results as one JSON object")
+    p.add_argument("--config", default=DEFAULT_CONFIG, help=f"experiment file (default {DEFAULT_CONFIG})")
+    p.add_argument("--only", nargs="+", choices=("realtime", "lockstep", "batch"),
+                   help="run only these sections")
+    p.add_argument("--realtime-s", type=float, default=None, help="length of the realtime section [s]")
+    p.add_argument("--sweep-runs", type=int, default=None, help="runs actually timed in the sweep section")
+    p.add_argument("--out", type=Path, help="also write the JSON object (with the raw period errors) here")
+    p.add_argument("--plots", type=Path, help="write the period-error distribution plot into this folder")
+    p.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: a random one in 150-230)")
+    p.set_defaults(func=cmd_bench)
+
+
+# -- machine ---------------------------------------------------------------------------------
+
+def machine() -> dict:
+    cpu = platform.processor() or ""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    try:
+        from importlib.metadata import version
+
+        rclpy_version = version("ros-jazzy-rclpy")
+    except Exception:  # noqa: BLE001 - only a label
+        rclpy_version = "unknown"
+    return {"cores": os.cpu_count(), "cpu_model": cpu, "python": platform.python_version(),
+            "rclpy_version": rclpy_version, "numpy": np.__version__, "platform": platform.platform(),
+            "load_average": [round(v, 2) for v in os.getloadavg()]}
+
+
+def _pct(values, q):
+    return float(np.percentile(values, q)) if len(values) else None
+
+
+# -- 1. realtime -----------------------------------------------------------------------------
+
+def _proc_cpu_ticks(pid: int):
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        return int(fields[11]) + int(fields[12])  # utime + stime
+    except (OSError, IndexError, ValueError):
+        return None
+
+
+def _proc_rss_mb(pid: int):
+    try:
+        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) / 1024.0
+    except OSError:
+        pass
+    return None
+
+
+def realtime(config: str, duration_s: float, domain_id: int) -> dict:
+    """Section 1 (module docstring). Returns the figures and the raw period errors."""
+    from . import contract
+    from .experiment import load_experiment, resolve
+    from .launcher import NODES, run_overrides
+    from .processes import Child, apply_ros_env, executable, ros_env, start, stop
+    from .recorder import start_recorder_process, stop_recorder_process, wait_recorder_ready
+
+    cfg_path = resolve(config)
+    exp = load_experiment(cfg_path)
+    robot, values = exp.robot, exp.controller
+    T = robot["sample_period_s"]
+    n_samples = int(round(duration_s / T))
+    tmp = Path(tempfile.mkdtemp(prefix="rig_bench_rt_"))
+    env = ros_env(domain_id)
+    overrides = tmp / "overrides.yaml"
+    overrides.write_text(json.dumps(run_overrides(values, "realtime", n_samples + 1000, 0.0, 2)))
+    children, recorder = [], None
+    try:
+        log = open(tmp / "recorder.log", "wb")
+        rec = start_recorder_process(tmp / "bag", env=env, stdout=log, stderr=log)
+        log.close()
+        recorder = Child("recorder", rec, tmp / "recorder.log")
+        ros_args = ["--ros-args", "--params-file", str(cfg_path), "--params-file", str(overrides)]
+        for node in NODES:
+            children.append(start(node, [executable(node), *ros_args], env, tmp))
+        apply_ros_env(domain_id)
+        data = _realtime_monitor(children, recorder, robot, values, duration_s, wait_recorder_ready)
+    finally:
+        stop(children)
+        if recorder is not None:
+            stop_recorder_process(recorder.popen)
+    return _realtime_figures(data, robot, values, T)
+
+
+def _realtime_monitor(children, recorder, robot, values, duration_s, wait_recorder_ready) -> dict:
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray, Int32MultiArray
+
+    from . import contract
+    from .param import ParamClient
+
+    period_ns = round(robot["sample_period_s"] * 1e9)
+    rec = {"truth": [], "counts": [], "estimate": [], "command": [], "estimate_stamp": []}
+    on = {"recording": False}
+    clock = time.perf_counter_ns
+    rclpy.init()
+    node = None
+    try:
+        node = rclpy.create_node("rig_bench_monitor")
+
+        # Raw (serialised) messages, timestamped on arrival and decoded after the run, so
+        # that the monitor costs as little CPU as it can on a machine the nodes share.
+        def recorder_of(key):
+            def cb(data):
+                if on["recording"]:
+                    rec[key].append((clock(), data))
+            return cb
+
+        qos = contract.rig_qos(100)
+        node.create_subscription(JointState, contract.TRUE_JOINT_STATES, recorder_of("truth"), qos, raw=True)
+        node.create_subscription(Int32MultiArray, contract.ENCODER_COUNTS, recorder_of("counts"), qos, raw=True)
+        node.create_subscription(JointState, contract.JOINT_STATES, recorder_of("estimate"), qos, raw=True)
+        node.create_subscription(Float64MultiArray, contract.DEFAULT_COMMAND_TOPIC, recorder_of("command"), qos,
+                                 raw=True)
+        try:
+            from rclpy.experimental import EventsExecutor
+            executor = EventsExecutor()
+        except ImportError:  # pragma: no cover
+            executor = SingleThreadedExecutor()
+        executor.add_node(node)
+
+        def connected():
+            return (node.count_publishers(contract.ENCODER_COUNTS) >= 1
+                    and node.count_subscribers(contract.ENCODER_COUNTS) >= 2
+                    and node.count_publishers(contract.JOINT_STATES) >= 1
+                    and node.count_publishers(contract.DEFAULT_COMMAND_TOPIC) >= 1
+                    and node.count_subscribers(contract.DEFAULT_COMMAND_TOPIC) >= 2
+                    and node.count_publishers(contract.TRUE_JOINT_STATES) >= 1)
+
+        deadline = time.monotonic() + 30.0
+        while not connected():
+            executor.spin_once(timeout_sec=0.05)
+            for c in children:
+                if not c.alive():
+                    raise RuntimeError(f"{c.name} exited: {c.tail(3)}")
+            if time.monotonic() > deadline:
+                raise RuntimeError("timed out waiting for the graph to connect")
+        wait_recorder_ready(recorder.popen, received=True, spin=lambda t: executor.spin_once(timeout_sec=t))
+        ok, reason = ParamClient(node, contract.PLANT_NODE, 5.0, executor).set("enabled", True)
+        if not ok:
+            raise RuntimeError(f"the plant refused to enable: {reason}")
+        procs = {c.name: c.popen.pid for c in children}
+        procs["recorder"] = recorder.popen.pid
+        procs["bench_monitor"] = os.getpid()
+        on["recording"] = True
+        ticks0 = {name: _proc_cpu_ticks(pid) for name, pid in procs.items()}
+        w0 = time.monotonic()
+        end = w0 + duration_s
+        while time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.01)
+        wall = time.monotonic() - w0
+        ticks1 = {name: _proc_cpu_ticks(pid) for name, pid in procs.items()}
+        on["recording"] = False
+        hz = os.sysconf("SC_CLK_TCK")
+        rec["cpu_percent"] = {name: (None if ticks0[name] is None or ticks1[name] is None
+                                     else 100.0 * (ticks1[name] - ticks0[name]) / hz / wall) for name in procs}
+        rec["rss_mb"] = {name: _proc_rss_mb(pid) for name, pid in procs.items()}
+        rec["wall_s"] = wall
+        from rclpy.serialization import deserialize_message
+
+        truth = []
+        for arrival, data in rec["truth"]:
+            m = deserialize_message(data, JointState)
+            k = round(contract.stamp_to_ns(m.header.stamp) / period_ns)
+            truth.append((arrival, k, tuple(m.position), tuple(m.effort)))
+        rec["truth"] = truth
+        rec["command"] = [(a, tuple(deserialize_message(d, Float64MultiArray).data)) for a, d in rec["command"]]
+        rec["estimate_stamp"] = [contract.stamp_to_ns(deserialize_message(d, JointState).header.stamp)
+                                 for _, d in rec["estimate"]]
+        rec["estimate"] = [a for a, _ in rec["estimate"]]
+        rec["counts"] = [a for a, _ in rec["counts"]]
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.shutdown()
+    return rec
+
+
+def _period_stats(arrivals_ns, T_s) -> dict:
+    t = np.asarray(arrivals_ns, dtype=np.int64)
+    if len(t) < 3:
+        return {"periods": 0}
+    dt_us = np.diff(t) / 1e3
+    err = np.abs(dt_us - T_s * 1e6)
+    return {"periods": int(len(dt_us)), "period_error_p50_us": _pct(err, 50), "period_error_p99_us": _pct(err, 99),
+            "period_error_max_us": float(err.max()), "late_periods": int(np.sum(dt_us > 2e6 * T_s)),
+            "mean_period_us": float(dt_us.mean()), "_errors_us": err.tolist()}
+
+
+def _realtime_figures(rec, robot, values, T) -> dict:
+    from controller_node.settings import regulator
+    from encoder_node.estimator import BackwardDifference
+    from robot_sim_node.encoder import quantize
+
+    nodes = {"robot_sim_node": _period_stats(rec["counts"], T),
+             "encoder_node": _period_stats(rec["estimate"], T),
+             "controller_node": _period_stats(rec["command"] and [a for a, _ in rec["command"]], T)}
+    # The estimator stamps its estimate with its own clock: its period error as the node saw it.
+    stamp_stats = _period_stats(rec["estimate_stamp"], T)
+    # Replay the truth through the same cores: the command computed from each sample.
+    cpr = robot["counts_per_rev"]
+    est = BackwardDifference(cpr, T)
+    reg = regulator(values, robot)
+    truth = sorted(rec["truth"], key=lambda r: (r[1], r[0]))
+    cmd_of, arrival_of, effort_of = {}, {}, {}
+    last_k = None
+    for arrival, k, q, effort in truth:
+        if k in arrival_of:
+            continue  # a braked/repeated sample
+        if last_k is not None and k != last_k + 1:
+            est.reset()  # the monitor missed a sample: restart the replay
+        q_est, qd_est = est.update(quantize(np.asarray(q), cpr))
+        tau, _ = reg.command(q_est, qd_est)
+        cmd_of[k] = tuple(tau.tolist())
+        arrival_of[k], effort_of[k] = arrival, effort
+        last_k = k
+    first_arrival = {}
+    for arrival, data in rec["command"]:
+        first_arrival.setdefault(data, arrival)
+    latency, fresh, stale, unmatched = [], 0, 0, 0
+    ks = sorted(arrival_of)
+    for k in ks:
+        if k in cmd_of and cmd_of[k] in first_arrival and first_arrival[cmd_of[k]] >= arrival_of[k]:
+            latency.append((first_arrival[cmd_of[k]] - arrival_of[k]) / 1e3)
+        if k - 1 not in cmd_of or k < 2:
+            continue
+        applied = effort_of[k]  # torque applied over [k-1, k)
+        if applied == cmd_of[k - 1]:
+            fresh += 1
+        elif any(applied == cmd_of.get(j) for j in range(k - 2, max(k - 40, -1), -1)):
+            stale += 1
+        else:
+            unmatched += 1
+    ticks = fresh + stale + unmatched
+    worst = max((s.get("period_error_p99_us") or 0.0) for s in nodes.values())
+    out = {
+        "duration_s": rec["wall_s"],
+        "period_error_p99_us": worst,
+        "late_periods": int(sum(s.get("late_periods", 0) for s in nodes.values())),
+        "fresh_fraction": fresh / ticks if ticks else None,
+        "stale_fraction": stale / ticks if ticks else None,
+        "unmatched_fraction": unmatched / ticks if ticks else None,
+        "latency_p50_us": _pct(latency, 50), "latency_p99_us": _pct(latency, 99),
+        "latency_max_us": float(max(latency)) if latency else None,
+        "cpu_percent": rec["cpu_percent"], "rss_mb": rec["rss_mb"],
+        "per_node": nodes,
+        "estimator_stamp_period": stamp_stats,
+        "samples_seen": len(ks),
+    }
+    return out
+
+
+# -- 2. lockstep -----------------------------------------------------------------------------
+
+def _timed_run(config, duration_s, composed, domain_id) -> float:
+    cmd = [sys.executable, "-m", "rig.cli", "run", "--mode", "lockstep", "--no-record", "--json",
+           "--config", config, "--duration", str(duration_s), "--domain-id", str(domain_id)]
+    if composed:
+        cmd.append("--composed")
+    t0 = time.perf_counter()
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    wall = time.perf_counter() - t0
+    if proc.returncode != 0:
+        raise RuntimeError(f"rig run failed ({proc.returncode}): {proc.stderr.strip()[-300:]}")
+    return wall
+
+
+def lockstep(config, short_s, long_s, domain_id) -> dict:
+    out = {}
+    for key, composed in (("rtf_processes", False), ("rtf_composed", True)):
+        w_short = _timed_run(config, short_s, composed, domain_id)
+        w_long = _timed_run(config, long_s, composed, domain_id)
+        dw = w_long - w_short
+        out[key] = (long_s - short_s) / dw if dw > 0 else None
+        out[key.replace("rtf", "wall_s")] = {f"{short_s}s": w_short, f"{long_s}s": w_long}
+    out["method"] = (f"rig run --mode lockstep [--composed] --no-record for {short_s} s and {long_s} s of "
+                     "simulated time; RTF = difference of simulated times / difference of wall times")
+    return out
+
+
+# -- 3. batch ---------------------------------------------------------------------------------
+
+def _sweep_one(args):
+    from .batch import run_experiment
+
+    config, kv0 = args
+    from .experiment import load_experiment
+
+    exp = load_experiment(config)
+    kv = list(exp.controller["he1.kv_nm"])
+    kv[0] = float(kv0)
+    exp = exp.with_controller(**{"law": "he1", "he1.kv_nm": kv})
+    r = run_experiment(exp, duration_s=5.0)
+    return r.wall_s
+
+
+def sweep(config, runs_timed: int) -> dict:
+    """A he1 gain sweep (kv of joint 1 over [0.5, 20]) of 5 s runs on every core."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    workers = os.cpu_count() or 1
+    gains = np.linspace(0.5, 20.0, runs_timed)
+    t0 = time.perf_counter()
+    with ProcessPoolExecutor(workers) as pool:
+        walls = list(pool.map(_sweep_one, [(config, g) for g in gains]))
+    wall = time.perf_counter() - t0
+    return {"runs_timed": runs_timed, "workers": workers, "wall_s_timed": wall,
+            "sweep_1000_wall_s": wall * 1000.0 / runs_timed,
+            "extrapolated": runs_timed != 1000,
+            "throughput_sim_s_per_wall_s": 5.0 * runs_timed / wall,
+            "mean_run_wall_s": float(np.mean(walls))}
+
+
+def _frictionless(exp_robot) -> dict:
+    n = exp_robot["n"]
+    return {"viscous_nms_per_rad": [0.0] * n, "coulomb_nm": [0.0] * n, "static_nm": [0.0] * n,
+            "stribeck_velocity_rad_per_s": [1.0] * n}
+
+
+def solve_ivp_peer(config, duration_s: float, friction: dict):
+    """The same closed loop, plant integrated by solve_ivp (RK45, rtol 1e-8), restarted every sample."""
+    from scipy.integrate import solve_ivp
+
+    from controller_node.settings import regulator
+    from encoder_node.estimator import BackwardDifference
+    from robot_sim_node.dynamics import build_model
+    from robot_sim_node.encoder import quantize
+
+    from .experiment import load_experiment
+
+    exp = load_experiment(config)
+    robot = exp.robot
+    n, T, cpr = robot["n"], robot["sample_period_s"], robot["counts_per_rev"]
+    model = build_model(robot)
+    if exp.plant["gravity_nm"] is not None:
+        model.gravity_nm = np.asarray(exp.plant["gravity_nm"], dtype=float)
+    fv, fc, fs, vs = (np.asarray(friction[k], dtype=float) for k in
+                      ("viscous_nms_per_rad", "coulomb_nm", "static_nm", "stribeck_velocity_rad_per_s"))
+    lim = np.asarray(robot["torque_limit_nm"], dtype=float)
+    est, reg = BackwardDifference(cpr, T), regulator(exp.controller, robot)
+    N = int(round(duration_s / T))
+    x = np.zeros(2 * n)
+    qs = np.empty((N + 1, n))
+    t0 = time.perf_counter()
+    for k in range(N):
+        qs[k] = x[:n]
+        q_est, qd_est = est.update(quantize(x[:n], cpr))
+        tau = np.clip(reg.command(q_est, qd_est)[0], -lim, lim)
+
+        def f(_t, y, tau=tau):
+            q, v = y[:n], y[n:]
+            u = tau - (fv * v + np.sign(v) * (fc + (fs - fc) * np.exp(-(v / vs) ** 2)))
+            return np.concatenate((v, model.forward_dynamics(q, v, u)))
+
+        x = solve_ivp(f, (0.0, T), x, method="RK45", rtol=1e-8, atol=1e-10).y[:, -1]
+    qs[N] = x[:n]
+    return qs, time.perf_counter() - t0
+
+
+def batch(config, quick: bool, runs_timed: int) -> dict:
+    from .batch import run_experiment
+    from .experiment import load_experiment
+
+    single = [run_experiment(config, duration_s=5.0).wall_s for _ in range(2 if quick else 3)]
+    out = {"rtf_single": 5.0 / min(single), "single_5s_wall_s": min(single),
+           "note_single": "min of repeated 5 s runs of rig/batch.py run_experiment (the loop only)"}
+    out.update(sweep(config, runs_timed))
+    # Peer and accuracy, on the frictionless plant (solve_ivp has no stick-slip model).
+    exp = load_experiment(config)
+    fr = _frictionless(exp.robot)
+    dur = 1.0 if quick else 5.0
+    ours = run_experiment(config, duration_s=dur, plant_overrides={"friction": fr})
+    ref = run_experiment(config, duration_s=dur, plant_overrides={"friction": fr}, substeps=250)
+    q_peer, wall_peer = solve_ivp_peer(config, dur, fr)
+
+    def traj(r):
+        return np.vstack([r.q, r.q_final[None, :]])
+
+    q_ref = traj(ref)
+    out.update({
+        "peer": "scipy.integrate.solve_ivp RK45 rtol 1e-8 atol 1e-10, restarted at every 2.5 ms sample",
+        "peer_duration_s": dur, "peer_plant": "frictionless (same M, C, g; same quantisation, estimator, law)",
+        "wall_s_engine": ours.wall_s, "wall_s_solve_ivp": wall_peer, "wall_s_reference": ref.wall_s,
+        "speedup_vs_solve_ivp": wall_peer / ours.wall_s,
+        "max_error_vs_reference_rad": float(np.abs(traj(ours) - q_ref).max()),
+        "solve_ivp_max_error_vs_reference_rad": float(np.abs(q_peer - q_ref).max()),
+        "reference": "the plant's RK4 at h = 1e-5 s (substeps 250)",
+    })
+    return out
+
+
+# -- the command -----------------------------------------------------------------------------
+
+def plot_period_errors(result: dict, folder: Path) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    folder.mkdir(parents=True, exist_ok=True)
+    fig, ax = plt.subplots(figsize=(7, 4))
+    bins = np.logspace(0, 4.5, 80)
+    for name, s in result["realtime"]["per_node"].items():
+        err = np.asarray(s.get("_errors_us", []))
+        if len(err):
+            ax.hist(np.maximum(err, 1.0), bins=bins, histtype="step", label=f"{name} (p99 {s['period_error_p99_us']:.0f} µs)")
+    ax.axvline(250, color="k", ls="--", lw=0.8, label="target p99 250 µs")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("|period − 2.5 ms| [µs] (arrival at the monitor)")
+    ax.set_ylabel("periods")
+    ax.set_title(f"Realtime, {result['realtime']['duration_s']:.0f} s, load {result['machine']['load_average'][0]}")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    path = folder / "period_error.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _strip(obj):
+    if isinstance(obj, dict):
+        return {k: _strip(v) for k, v in obj.items() if not k.startswith("_")}
+    return obj
+
+
+def cmd_bench(args) -> int:
+    sections = args.only or ["realtime", "lockstep", "batch"]
+    domain_id = args.domain_id if args.domain_id is not None else random.randint(150, 230)
+    t0 = time.perf_counter()
+    result = {"command": "rig bench" + (" --quick" if args.quick else ""), "quick": args.quick,
+              "machine": machine(), "started_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
+
+    def say(msg):
+        if not args.json:
+            print(msg, flush=True)
+
+    if "batch" in sections:
+        say("batch engine ...")
+        runs = args.sweep_runs or (10 if args.quick else 100)
+        result["batch"] = batch(args.config, args.quick, runs)
+    if "lockstep" in sections:
+        say("lockstep ...")
+        short, long_ = (1.0, 6.0) if args.quick else (1.0, 21.0)
+        result["lockstep"] = lockstep(args.config, short, long_, domain_id)
+    if "realtime" in sections:
+        duration = args.realtime_s or (15.0 if args.quick else 60.0)
+        say(f"realtime {duration:.0f} s ...")
+        result["realtime"] = realtime(args.config, duration, domain_id)
+    result["machine"]["load_average_end"] = [round(v, 2) for v in os.getloadavg()]
+    result["wall_s"] = time.perf_counter() - t0
+    if args.plots and "realtime" in result:
+        result["plot"] = str(plot_period_errors(result, args.plots))
+    if args.out:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(json.dumps(result, indent=1, default=float))
+    if args.json:
+        print(json.dumps(_strip(result), default=float))
+    else:
+        print(format_report(_strip(result)))
+    return 0
+
+
+def _f(v, fmt="{:.3g}"):
+    return "—" if v is None else fmt.format(v)
+
+
+def format_report(r: dict) -> str:
+    m = r["machine"]
+    lines = [f"{r['command']} on {m['cores']} cores ({m['cpu_model']}), Python {m['python']}, "
+             f"rclpy {m['rclpy_version']}, load {m['load_average']} → {m.get('load_average_end')}"]
+    if "realtime" in r:
+        rt = r["realtime"]
+        lines.append(f"realtime ({rt['duration_s']:.0f} s): worst p99 period error {_f(rt['period_error_p99_us'])} µs, "
+                     f"late periods {rt['late_periods']}, fresh {_f(rt['fresh_fraction'], '{:.2%}')}, "
+                     f"stale {_f(rt['stale_fraction'], '{:.2%}')}, latency p50/p99 "
+                     f"{_f(rt['latency_p50_us'])}/{_f(rt['latency_p99_us'])} µs")
+        for name, s in rt["per_node"].items():
+            lines.append(f"  {name:16s} period error p50/p99/max {_f(s.get('period_error_p50_us'))}/"
+                         f"{_f(s.get('period_error_p99_us'))}/{_f(s.get('period_error_max_us'))} µs, "
+                         f">2T {s.get('late_periods')}, CPU {_f(rt['cpu_percent'].get(name), '{:.1f}')} %, "
+                         f"RSS {_f(rt['rss_mb'].get(name), '{:.0f}')} MB")
+        lines.append(f"  recorder CPU {_f(rt['cpu_percent'].get('recorder'), '{:.1f}')} %, "
+                     f"bench monitor CPU {_f(rt['cpu_percent'].get('bench_monitor'), '{:.1f}')} %")
+    if "lockstep" in r:
+        ls = r["lockstep"]
+        lines.append(f"lockstep: {_f(ls['rtf_processes'])}x real time in 3 processes, {_f(ls['rtf_composed'])}x composed")
+    if "batch" in r:
+        b = r["batch"]
+        lines.append(f"batch: one 5 s run {_f(b['rtf_single'])}x real time; sweep of {b['runs_timed']} runs on "
+                     f"{b['workers']} workers {b['wall_s_timed']:.1f} s → 1,000 runs ≈ {b['sweep_1000_wall_s']:.0f} s"
+                     + (" (extrapolated)" if b["extrapolated"] else ""))
+        lines.append(f"  vs solve_ivp ({b['peer_duration_s']} s run): {_f(b['speedup_vs_solve_ivp'])}x faster; "
+                     f"max |q − q_ref| engine {_f(b['max_error_vs_reference_rad'])} rad, "
+                     f"solve_ivp {_f(b['solve_ivp_max_error_vs_reference_rad'])} rad")
+    lines.append(f"bench wall time {r['wall_s']:.0f} s")
+    return "\n".join(lines)
