@@ -27,7 +27,6 @@ Timings are noisy on a shared machine: the load average is part of the report.
 from __future__ import annotations
 
 import json
-import math
 import os
 import platform
 import random
@@ -106,7 +105,6 @@ def _proc_rss_mb(pid: int):
 
 def realtime(config: str, duration_s: float, domain_id: int) -> dict:
     """Section 1 (module docstring). Returns the figures and the raw period errors."""
-    from . import contract
     from .experiment import load_experiment, resolve
     from .launcher import NODES, run_overrides
     from .processes import Child, apply_ros_env, executable, ros_env, start, stop

@@ -214,6 +214,41 @@ class Buap3Dof(_GravityCoefficients):
         det = m22 * m33 - m23 * m23
         return (r1 / m11, (m33 * r2 - m23 * r3) / det, (m22 * r3 - m23 * r2) / det)
 
+    def constrained_dynamics(self, q, qd, u, stuck):
+        """q̈ with q̈_i = 0 for the ``stuck`` joints, the free ones solving their block of M.
+
+        M is block diagonal (joint 1 | joints 2–3), so every stuck set has a closed form:
+        a free joint 1 gives r1/m11; joints 2–3 both free the 2×2 solve of
+        :meth:`forward_dynamics`, one of them free r_i/m_ii. Plain floats, like it.
+        """
+        if not (stuck[1] or stuck[2]):
+            a = self.forward_dynamics(q, qd, u)
+            return (0.0, a[1], a[2]) if stuck[0] else a
+        q2, q3 = q[1], q[2]
+        d1, d2, d3 = qd[0], qd[1], qd[2]
+        s2, c2 = math.sin(q2), math.cos(q2)
+        s23, c23 = math.sin(q2 + q3), math.cos(q2 + q3)
+        s3, c3 = math.sin(q3), math.cos(q3)
+        b = self._beta
+        h2 = self._h2a * s2 * c2 + self._h3a * s23 * c23 + b * math.sin(2.0 * q2 + q3)
+        h3 = self._h3a * s23 * c23 + b * s2 * c23
+        ga, gb = self._g
+        g3 = gb * s23
+        a1 = 0.0
+        if not stuck[0]:
+            r = self._l2 * s2 + self._lc3 * s23
+            m11 = (self._I1 + self._a2 * s2 * s2 + self._I2z * c2 * c2 + self._I3x * s23 * s23
+                   + self._I3z * c23 * c23 + self._m3 * r * r)
+            a1 = (u[0] - 2.0 * d1 * (h2 * d2 + h3 * d3)) / m11
+        a2 = a3 = 0.0
+        if not stuck[1]:
+            r2 = u[1] + h2 * d1 * d1 + b * s3 * (2.0 * d2 * d3 + d3 * d3) - ga * s2 - g3
+            a2 = r2 / (self._m22 + 2.0 * b * c3)
+        if not stuck[2]:
+            r3 = u[2] + h3 * d1 * d1 - b * s3 * d2 * d2 - g3
+            a3 = r3 / self._m23
+        return (a1, a2, a3)
+
 
 @dataclass(frozen=True)
 class Sanchez2DofParams:
@@ -315,6 +350,20 @@ class Sanchez2Dof(_GravityCoefficients):
         r2 = u[1] + bsc * d1 * d1 - self._g[0] * s2
         det = m11 * self._m22 - m12 * m12
         return ((self._m22 * r1 - m12 * r2) / det, (m11 * r2 - m12 * r1) / det)
+
+    def constrained_dynamics(self, q, qd, u, stuck):
+        """q̈ with q̈_i = 0 for the ``stuck`` joints; see :meth:`Buap3Dof.constrained_dynamics`."""
+        if not (stuck[0] or stuck[1]):
+            return self.forward_dynamics(q, qd, u)
+        s2, c2 = math.sin(q[1]), math.cos(q[1])
+        d1, d2 = qd[0], qd[1]
+        bsc = self._B * s2 * c2
+        a1 = a2 = 0.0
+        if not stuck[0]:
+            a1 = (u[0] - (2.0 * bsc * d1 * d2 - self._k12 * s2 * d2 * d2)) / (self._m11 + self._B * s2 * s2)
+        if not stuck[1]:
+            a2 = (u[1] + bsc * d1 * d1 - self._g[0] * s2) / self._m22
+        return (a1, a2)
 
 
 def build_model(robot: dict, gravity_nm=None):

@@ -154,8 +154,7 @@ class Plant:
         )
         if True not in stuck:
             return self.model.forward_dynamics(q, qd, u)
-        M, bias = self.model.mass_and_bias(q, qd)
-        return tuple(_solve_free(M, [x - b for x, b in zip(u, bias)], stuck))
+        return self.model.constrained_dynamics(q, qd, u, stuck)
 
     def _rk4(self, q0, v0, t, h, stuck, d):
         """One RK4 step of size h [s] in a frozen mode; tuples of floats in and out."""
