@@ -18,7 +18,6 @@ watchdog takes over; it commands again at the next fresh state. /diagnostics ~1 
 import json
 import sys
 
-import numpy as np
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile

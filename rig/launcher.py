@@ -26,7 +26,7 @@ import time
 from pathlib import Path
 
 from . import contract
-from .processes import apply_ros_env, executable, ros_env, start, stop
+from .processes import apply_ros_env, executable, pick_domain_id, ros_env, start, stop
 from .robots import ConfigError
 
 DEFAULT_CONFIG = "buap_45_45_90.yaml"
@@ -53,7 +53,8 @@ def register(sub) -> None:
     p.add_argument("--bag", help="record into this folder (default: bags/<UTC stamp>_<law>/)")
     p.add_argument("--no-record", action="store_true", help="do not record a bag")
     p.add_argument("--domain-id", type=int, default=None,
-                   help="ROS_DOMAIN_ID of every process (default: $ROS_DOMAIN_ID, else 0)")
+                   help="ROS_DOMAIN_ID of every process (default: a free one in 100-199 that no other rig "
+                        "holds, printed at the start and in the summary; pass $ROS_DOMAIN_ID to use the shell's)")
     p.add_argument("--log-dir", type=Path, default=None, help="where the nodes' logs go (default: a temp folder)")
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     p.set_defaults(func=cmd_run)
@@ -95,7 +96,10 @@ def cmd_run(args) -> int:
         summary = run_graph(args, cfg_path, robot, values, bag_dir)
         if summary.get("error"):
             print(f"rig run: {summary['error']}", file=sys.stderr)
+            if bag_dir is not None and (bag_dir / "metadata.yaml").exists():
+                print(f"rig run: the bag of the run so far is kept in {bag_dir}", file=sys.stderr)
             return 1
+        summary["domain_id"] = args.domain_id
     if bag_dir is not None:
         from .analysis import analyze
 
@@ -124,6 +128,10 @@ def run_graph(args, cfg_path, robot, values, bag_dir, extra=None) -> dict:
 
     log_dir = args.log_dir or Path(tempfile.mkdtemp(prefix="rig_run_"))
     log_dir.mkdir(parents=True, exist_ok=True)
+    if args.domain_id is None:
+        args.domain_id = pick_domain_id()
+        print(f"rig run: ROS domain id {args.domain_id} (rig param --domain-id {args.domain_id} … reaches this run)",
+              file=sys.stderr, flush=True)
     env = ros_env(args.domain_id)
     n_samples = int(round(args.duration / robot["sample_period_s"]))
     lockstep = args.mode == "lockstep"
@@ -280,7 +288,9 @@ def monitor(children, robot: dict, values: dict, n_samples: int, mode: str, doma
         def dead():
             for c in children:
                 if not c.alive():
-                    return f"{c.name} exited with code {c.popen.returncode}: {c.tail(3) or '(no output)'}"
+                    code = c.popen.returncode
+                    how = f"was killed by signal {-code}" if code < 0 else f"exited with code {code}"
+                    return f"{c.name} {how} during the run: {c.tail(3) or '(no output)'}"
             return None
 
         def connected():
@@ -338,7 +348,8 @@ def monitor(children, robot: dict, values: dict, n_samples: int, mode: str, doma
 
 def print_summary(s: dict, robot: dict) -> None:
     print(f"law {s['law']}  target {s['target_deg']} deg  {s['samples']} samples "
-          f"({s['samples'] * robot['sample_period_s']:.3f} s)")
+          f"({s['samples'] * robot['sample_period_s']:.3f} s)"
+          + (f"  domain id {s['domain_id']}" if s.get("domain_id") is not None else ""))
     print(f"{'joint':<10}{'final error [deg]':>20}{'peak torque [N m]':>20}{'limit [N m]':>14}")
     for name, e, t, lim in zip(robot["joint_names"], s["final_error_deg"], s["peak_torque_nm"], robot["torque_limit_nm"]):
         print(f"{name:<10}{e:>20.4f}{t:>20.3f}{lim:>14.1f}")

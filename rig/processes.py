@@ -30,6 +30,54 @@ def ros_env(domain_id: int | None = None, base=None) -> dict:
     return env
 
 
+#: Domain ids ``rig`` picks from when none is given (the test suite uses 1–99).
+AUTO_DOMAIN_RANGE = (100, 199)
+_domain_locks = []  # lock files of the picked domains, held until this process exits
+
+
+def domain_in_use(domain_id: int) -> bool:
+    """Whether a DDS participant (any user, any vendor using the standard port mapping)
+    already holds the first unicast discovery port of ``domain_id`` on this machine."""
+    import socket
+
+    port = 7400 + 250 * int(domain_id) + 10  # RTPS: PB + DG·domain + d1 (participant 0)
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        try:
+            s.bind(("0.0.0.0", port))
+        except OSError:
+            return True
+    return False
+
+
+def pick_domain_id(lo: int | None = None, hi: int | None = None) -> int:
+    """A domain id for this run that no other ``rig`` on this machine holds and no DDS
+    participant uses: a per-id lock file (flock, released when this process ends) rules
+    out a concurrent ``rig``, the discovery port check everything else. Starts at a
+    pid-dependent id so concurrent runs rarely even try the same one."""
+    import fcntl
+    import tempfile
+
+    lo, hi = lo or AUTO_DOMAIN_RANGE[0], hi or AUTO_DOMAIN_RANGE[1]
+    lock_dir = Path(tempfile.gettempdir()) / f"dd_rig_domains_{os.getuid()}"
+    lock_dir.mkdir(exist_ok=True)
+    span = hi - lo + 1
+    start_at = (os.getpid() * 7) % span
+    for i in range(span):
+        d = lo + (start_at + i) % span
+        f = open(lock_dir / f"{d}.lock", "w")
+        try:
+            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            f.close()
+            continue
+        if domain_in_use(d):
+            f.close()
+            continue
+        _domain_locks.append(f)
+        return d
+    raise RuntimeError(f"no free ROS domain id in {lo}–{hi}; give one with --domain-id")
+
+
 def apply_ros_env(domain_id: int | None) -> None:
     """Set :func:`ros_env` in this process (before ``rclpy.init``)."""
     os.environ.update(ros_env(domain_id))

@@ -120,7 +120,7 @@ def test_estimator_drops_malformed_counts(graph):
             for b in bad:
                 pub.publish(Int32MultiArray(data=b))
         n = len(probe.states)
-        graph.wait(lambda: len(probe.states) > n, what=f"the estimate of good reading {i}")
+        graph.wait(lambda n=n: len(probe.states) > n, what=f"the estimate of good reading {i}")
     graph.wait(lambda: len(probe.states) >= len(good), what="estimates of the good counts")
     graph.wait(lambda: "encoder_node" in probe.diag and probe.diag["encoder_node"][2]["rejected"] == str(
         5 * len(bad)), what="the rejections on /diagnostics")
