@@ -148,28 +148,27 @@ class Plant:
     def _accel(self, q, qd, tau, stuck, direction):
         """q̈ as a tuple of floats for a frozen mode (stuck set, directions of motion)."""
         fr = self._fr
-        u = tuple(
-            t - (fv * v + d * (fc + (fs - fc) * math.exp(-(v / vs) ** 2))) if d else t
-            for t, v, d, (fv, fc, fs, vs) in zip(tau, qd, direction, fr)
-        )
+        u = [t - (fv * v + d * (fc + (fs - fc) * math.exp(-(v / vs) ** 2))) if d else t
+             for t, v, d, (fv, fc, fs, vs) in zip(tau, qd, direction, fr)]
         if True not in stuck:
             return self.model.forward_dynamics(q, qd, u)
         return self.model.constrained_dynamics(q, qd, u, stuck)
 
     def _rk4(self, q0, v0, t, h, stuck, d):
-        """One RK4 step of size h [s] in a frozen mode; tuples of floats in and out."""
+        """One RK4 step of size h [s] in a frozen mode; sequences of floats in, lists out."""
         hh = 0.5 * h
-        a1 = self._accel(q0, v0, t, stuck, d)
-        v2 = tuple(v + hh * a for v, a in zip(v0, a1))
-        a2 = self._accel(tuple(x + hh * v for x, v in zip(q0, v0)), v2, t, stuck, d)
-        v3 = tuple(v + hh * a for v, a in zip(v0, a2))
-        a3 = self._accel(tuple(x + hh * v for x, v in zip(q0, v2)), v3, t, stuck, d)
-        v4 = tuple(v + h * a for v, a in zip(v0, a3))
-        a4 = self._accel(tuple(x + h * v for x, v in zip(q0, v3)), v4, t, stuck, d)
+        accel = self._accel
+        a1 = accel(q0, v0, t, stuck, d)
+        v2 = [v + hh * a for v, a in zip(v0, a1)]
+        a2 = accel([x + hh * v for x, v in zip(q0, v0)], v2, t, stuck, d)
+        v3 = [v + hh * a for v, a in zip(v0, a2)]
+        a3 = accel([x + hh * v for x, v in zip(q0, v2)], v3, t, stuck, d)
+        v4 = [v + h * a for v, a in zip(v0, a3)]
+        a4 = accel([x + h * v for x, v in zip(q0, v3)], v4, t, stuck, d)
         h6 = h / 6.0
-        q1 = tuple(x + h6 * (w1 + 2.0 * w2 + 2.0 * w3 + w4) for x, w1, w2, w3, w4 in zip(q0, v0, v2, v3, v4))
-        qd1 = tuple(0.0 if s else v + h6 * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
-                    for s, v, b1, b2, b3, b4 in zip(stuck, v0, a1, a2, a3, a4))
+        q1 = [x + h6 * (w1 + 2.0 * w2 + 2.0 * w3 + w4) for x, w1, w2, w3, w4 in zip(q0, v0, v2, v3, v4)]
+        qd1 = [0.0 if s else v + h6 * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
+               for s, v, b1, b2, b3, b4 in zip(stuck, v0, a1, a2, a3, a4)]
         return q1, qd1
 
     def _project(self, q, qd, constrained):
