@@ -13,6 +13,15 @@ from sensor_msgs.msg import JointState
 
 from rig import contract
 
+@pytest.fixture(autouse=True)
+def _no_stale_shm():
+    """The tests here SIGKILL nodes: remove the shared-memory files they leave."""
+    from shm import stale_cleanup
+
+    with stale_cleanup():
+        yield
+
+
 pytestmark = pytest.mark.timeout(180)
 
 
