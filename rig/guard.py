@@ -12,15 +12,15 @@ on the diagnostics topic (``rig.contract.DIAGNOSTICS``) and in a throttled log.
   ``timeout_samples`` without one, clear again at the next accepted input.
 
 Reasons are short fixed strings (``length``, ``nonfinite``, ``magnitude``, ``jump``,
-``range``) so that the diagnostics keys are stable.
+``range``, ``source``: a publisher the plant's strict mode refuses) so that the diagnostics keys are stable.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-LENGTH, NONFINITE, MAGNITUDE, JUMP, RANGE = "length", "nonfinite", "magnitude", "jump", "range"
-REASONS = (LENGTH, NONFINITE, MAGNITUDE, JUMP, RANGE)
+LENGTH, NONFINITE, MAGNITUDE, JUMP, RANGE, SOURCE = "length", "nonfinite", "magnitude", "jump", "range", "source"
+REASONS = (LENGTH, NONFINITE, MAGNITUDE, JUMP, RANGE, SOURCE)
 
 
 def check_vector(data, n: int, bound) -> tuple[np.ndarray | None, str | None]:

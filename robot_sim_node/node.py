@@ -27,7 +27,10 @@ Inf, or beyond ``command_limit_factor`` × the torque limit is dropped and count
 plant keeps the last valid command (as if the message had been lost). In realtime, after
 ``command_timeout_samples`` samples without a valid command the drives are disabled
 (zero torque) until a valid command arrives. On /diagnostics (~1 Hz): the counts, the
-watchdog, and every publisher on the command topic (more than one is reported).
+watchdog, and every publisher on the command topic (more than one is reported). With
+``strict_command_source`` every command is refused (reason ``source``) while any node but
+the topic's owner publishes on the command topic (graph introspection: node names of the
+matched writers; this rclpy cannot give a message's publisher GID under the EventsExecutor).
 """
 
 import sys
@@ -102,6 +105,10 @@ class RobotSimNode(Node):
         self.rejections = Rejections()
         self.watchdog = Watchdog(timeout if self.mode == "realtime" else 0)
         self._publishers_seen = 1
+        self.strict = self.declare_parameter("strict_command_source", False, ParameterDescriptor(
+            description="refuse every command while a node other than the command topic's owner publishes on it"
+        )).value
+        self._sources_ok = True
         self.enabled = self.get_parameter("enabled").value
         self.qos = qos
         self.pub_counts = self.create_publisher(Int32MultiArray, contract.ENCODER_COUNTS, qos)
@@ -114,6 +121,8 @@ class RobotSimNode(Node):
         self.add_post_set_parameters_callback(self._apply)
         self.msg_clock = Clock()
         self.diagnostics = Diagnostics(self, f"{contract.PLANT_NODE}: command input", self._report)
+        self._source_timer = self.create_timer(0.1, lambda: self.strict and self._check_sources(),
+                                               clock=RclClock(clock_type=ClockType.STEADY_TIME))
         if self.mode == "realtime":
             self.create_timer(robot["sample_period_s"], self._on_tick)
         else:
@@ -128,9 +137,29 @@ class RobotSimNode(Node):
         if self.sub_command is not None:
             self.destroy_subscription(self.sub_command)
         self.sub_command = self.create_subscription(Float64MultiArray, topic, self._on_command, self.qos)
+        self._sources_ok = False
+        self._check_sources()
+
+    def _command_publishers(self):
+        topic = self.sub_command.topic_name
+        return sorted(f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in self.get_publishers_info_by_topic(topic))
+
+    def _check_sources(self):
+        """Strict mode: the only publisher on the command topic must be the node owning it
+        (``/<ns>/<node>/torque_command`` belongs to ``/<ns>/<node>``). Re-checked at 10 Hz
+        and whenever the number of matched publishers changes."""
+        owner = self.sub_command.topic_name.rsplit("/", 1)[0]
+        self._owner = owner
+        self._matched = self.sub_command.get_publisher_count()
+        self._sources_ok = self._command_publishers() == [owner]
 
     def _on_command(self, msg):
         command, reason = check_vector(msg.data, self.robot["n"], self.command_bound)
+        if self.strict and not reason:
+            if self.sub_command.get_publisher_count() != self._matched:
+                self._check_sources()
+            if not self._sources_ok:
+                reason = "source"
         if reason:
             log_rejection(self, self.rejections, "command", reason)
             return
@@ -159,18 +188,22 @@ class RobotSimNode(Node):
 
     def _report(self):
         topic = self.sub_command.topic_name
-        pubs = sorted(f"{i.node_namespace.rstrip('/')}/{i.node_name}"
-                      for i in self.get_publishers_info_by_topic(topic))
+        pubs = self._command_publishers()
         if len(pubs) > 1 and len(pubs) != self._publishers_seen:
             self.get_logger().warning(f"{len(pubs)} publishers on {topic}: {', '.join(pubs)}")
         self._publishers_seen = len(pubs)
         values = {"command_topic": topic, "command_publishers": len(pubs),
                   "command_publisher_nodes": " ".join(pubs), "drive_enabled": self.enabled,
+                  "strict_command_source": self.strict,
                   **self.rejections.values(), **self.watchdog.values()}
         if self.watchdog.tripped:
-            return 2, f"no command for {self.watchdog.since} samples: drives disabled (zero torque)", values
-        if len(pubs) > 1:
-            return 1, f"{len(pubs)} publishers on the command topic {topic}", values
+            extra = f"; {len(pubs)} publishers on {topic}: {' '.join(pubs)}" if len(pubs) > 1 else ""
+            return 2, f"no valid command for {self.watchdog.since} samples: drives disabled (zero torque){extra}", \
+                values
+        if len(pubs) > 1 or (self.strict and pubs and pubs != [topic.rsplit("/", 1)[0]]):
+            what = "refused (strict)" if self.strict else "accepted"
+            return 1, f"{len(pubs)} publishers on the command topic {topic}: {' '.join(pubs)}; commands {what}", \
+                values
         if self.rejections.total:
             return 1, f"{self.rejections.total} malformed commands dropped (last: {self.rejections.last_reason})", \
                 values
@@ -235,6 +268,9 @@ class RobotSimNode(Node):
                 self.plant.model.gravity_nm = np.asarray(p.value, dtype=float)
             elif p.name == "enabled":
                 self.enabled = p.value
+            elif p.name == "strict_command_source":
+                self.strict = p.value
+                self._check_sources()
 
 
 def main(args=None):

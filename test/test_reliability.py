@@ -212,3 +212,37 @@ def test_killed_estimator_controller_withholds_and_plant_goes_safe(graph):
     graph.wait(lambda: len(probe.truth) > k + 40, what="samples after")
     assert len(probe.commands) == n
     assert all(np.all(e == 0) for e in probe.efforts()[k:])
+
+
+def test_second_command_publisher_is_reported_and_refused_in_strict_mode(graph):
+    graph.start_node(contract.PLANT_NODE, "-p", "enabled:=true", "-p", "strict_command_source:=true")
+    graph.start_node(contract.ESTIMATOR_NODE)
+    graph.start_node(contract.CONTROLLER_NODE)
+    graph.rclpy_node("stray_laptop")
+    probe = Probe(graph)
+    graph.wait(lambda: len(probe.truth) > 50 and np.any(probe.efforts()[-1] != 0),
+               what="the arm driven by its own controller in strict mode")
+    # A stray publisher (another laptop's controller) appears on the command topic.
+    stray, timer = _publisher_timer(graph, CMD, Float64MultiArray, lambda: [[0.0, 40.0, 0.0]])
+    graph.wait(lambda: "robot_sim_node" in probe.diag and probe.diag["robot_sim_node"][2]["command_publishers"] == "2"
+               and probe.diag["robot_sim_node"][0] >= 1, what="the second publisher reported")
+    assert "/stray_laptop" in probe.diag["robot_sim_node"][2]["command_publisher_nodes"]
+    graph.wait(lambda: int(probe.diag["robot_sim_node"][2]["rejected_source"]) > 0, what="refused commands")
+    k = len(probe.truth)
+    graph.wait(lambda: len(probe.truth) > k + 40, what="samples with the stray")
+    assert not any(np.isclose(e[1], 40.0) for e in probe.efforts()[k:]), "the stray drove the arm"
+    assert all(np.all(e == 0) for e in probe.efforts()[-20:]), "strict mode did not go safe"
+    # Not strict: the stray's commands are taken (the arm's owner decides), but reported.
+    ok, reason = graph.param_client(contract.PLANT_NODE).set("strict_command_source", False)
+    assert ok, reason
+    graph.wait(lambda: any(np.isclose(e[1], 40.0) for e in probe.efforts()[-20:]), what="the stray accepted")
+    graph.wait(lambda: probe.diag["robot_sim_node"][0] == 1 and "accepted" in probe.diag["robot_sim_node"][1],
+               what="the second publisher reported as a warning")
+    # The stray leaves: strict again, its own controller drives the arm again.
+    ok, reason = graph.param_client(contract.PLANT_NODE).set("strict_command_source", True)
+    assert ok, reason
+    timer.cancel()
+    graph.node.destroy_publisher(stray)
+    graph.wait(lambda: probe.diag["robot_sim_node"][2]["command_publishers"] == "1", what="the stray gone")
+    graph.wait(lambda: all(np.any(e != 0) and not np.isclose(e[1], 40.0) for e in probe.efforts()[-20:]),
+               what="the arm driven by its own controller again")
