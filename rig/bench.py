@@ -510,7 +510,7 @@ def cmd_bench(args) -> int:
         result["plot"] = str(plot_period_errors(result, args.plots))
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(json.dumps(result, indent=1, default=float))
+        args.out.write_text(json.dumps(_strip(result), indent=1, default=float))
     if args.json:
         print(json.dumps(_strip(result), default=float))
     else:
