@@ -45,3 +45,23 @@ def test_solve_free_matches_numpy():
             if (~st).any():
                 a[~st] = np.linalg.solve(M[np.ix_(~st, ~st)], rhs[~st])
             np.testing.assert_allclose(_solve_free(M.tolist(), rhs.tolist(), stuck), a, rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("law", ["pd", "pd_nocomp", "he1", "he2", "he3", "psi"])
+def test_regulator_scalar_path_matches_control_torque(law):
+    from controller_node.laws import control_torque, saturate
+    from controller_node.settings import regulator
+    from rig.experiment import load_experiment
+
+    exp = load_experiment("buap_45_45_90.yaml")
+    values = dict(exp.controller, law=law)
+    reg = regulator(values, exp.robot)
+    rng = np.random.default_rng(11)
+    for scale in (0.01, 1.0, 100.0):
+        for _ in range(100):
+            q, qd = rng.normal(scale=scale, size=3), rng.normal(scale=10 * scale, size=3)
+            raw = control_torque(law, reg.gains, reg.target_rad, q, qd, reg.gravity(q))
+            tau_f, raw_f = reg.command(q, qd)
+            np.testing.assert_allclose(raw_f, raw, rtol=1e-13, atol=1e-13)
+            np.testing.assert_array_equal(tau_f, np.clip(raw_f, -reg.torque_limit_nm, reg.torque_limit_nm))
+            np.testing.assert_allclose(tau_f, saturate(raw, reg.torque_limit_nm), rtol=1e-13, atol=1e-13)
