@@ -1,0 +1,25 @@
+"""A short version of the recorder load (bench/recorder_load.py): the rig's topics at
+400 Hz plus 5 kHz of sequence-numbered messages for a few seconds, nothing lost."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parent.parent
+pytestmark = pytest.mark.timeout(180)
+
+
+def test_recorder_loses_nothing_under_5_khz_extra_load(tmp_path):
+    out = tmp_path / "load.json"
+    proc = subprocess.run([sys.executable, str(REPO / "bench" / "recorder_load.py"), "--duration", "8",
+                           "--every", "2", "--json", str(out)], capture_output=True, text=True, timeout=150)
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+    r = json.loads(out.read_text())
+    assert r["load_published"] > 20000
+    assert r["load_lost"] == 0 and r["bag"]["load"]["duplicates"] == 0, r["bag"]["load"]
+    assert r["bag"]["load"]["first_seq"] == 0
+    assert r["bag"]["truth"]["missing_k_between_first_and_last"] == 0
+    assert r["bag"]["truth"]["distinct_k"] > 2000
