@@ -28,6 +28,10 @@ from .friction import Friction
 
 #: Splits of one substep at velocity zero-crossings before the remainder is taken whole.
 MAX_SPLITS = 8
+#: Extra RK4 steps that locate a velocity zero crossing, and the residual |q̇_j| they aim at
+#: (relative to |q̇_j| at the start of the step).
+CROSSING_ITERATIONS = 4
+CROSSING_TOLERANCE = 1e-10
 
 
 class Plant:
@@ -106,10 +110,11 @@ class Plant:
                     tmin = math.nan if any(x != x for x in theta) else min(theta)
                     frac = min(max(tmin, 0.0), 1.0)
                     if 1e-6 < frac < 1.0 - 1e-9:
-                        taken = frac * remaining
-                        q1, qd1 = self._rk4(q, qd, tau, taken, stuck, direction)
+                        j = idx[theta.index(tmin)]
+                        taken, q1, qd1 = self._locate_crossing(q, qd, tau, remaining, stuck, direction, j,
+                                                               qd1[j], frac * remaining)
                         crossed = [d != 0.0 and v * d <= 0.0 for v, d in zip(qd1, direction)]
-                        crossed[idx[theta.index(tmin)]] = True
+                        crossed[j] = True
                     splits += 1
                 qd1 = self._project(q1, qd1, [s or c for s, c in zip(stuck, crossed)])
             q, qd = q1, qd1
@@ -117,6 +122,34 @@ class Plant:
             if remaining < 1e-15:
                 break
         return q, qd
+
+    def _locate_crossing(self, q, qd, tau, h, stuck, direction, j, qd_j_end, t_guess):
+        """Step length to where joint j's velocity reaches 0, and the state there.
+
+        Regula falsi on s ↦ q̇_j(s) of the RK4 step of length s, started from the linear
+        guess and bracketed by [0, h]; at most :data:`CROSSING_ITERATIONS` more RK4 steps.
+        Returns (s, q, q̇) of the last step taken.
+        """
+        d = direction[j]
+        lo, f_lo = 0.0, qd[j] * d            # > 0: still moving in the frozen direction
+        hi, f_hi = h, qd_j_end * d            # <= 0: crossed
+        t = t_guess
+        q1, qd1 = self._rk4(q, qd, tau, t, stuck, direction)
+        tol = CROSSING_TOLERANCE * f_lo
+        for _ in range(CROSSING_ITERATIONS):
+            f = qd1[j] * d
+            if abs(f) <= tol:
+                break
+            if f > 0.0:
+                lo, f_lo = t, f
+            else:
+                hi, f_hi = t, f
+            t_new = lo + f_lo * (hi - lo) / (f_lo - f_hi)
+            if not lo < t_new < hi:
+                break
+            t = t_new
+            q1, qd1 = self._rk4(q, qd, tau, t, stuck, direction)
+        return t, q1, qd1
 
     def _mode(self, q, qd, tau):
         """Stuck set and frozen directions of motion at the start of a (sub)step."""

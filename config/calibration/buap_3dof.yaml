@@ -57,9 +57,9 @@ fit:
     config: buap_45_45_90
     law: pd
     substeps: 5
-    steady_error_deg: [0.8364950766987747, 12.519931617219626, 28.770617346897705]
-    l2_0_5_deg: 38.474388077269005
-    l2_4_5_deg: 31.387862362515573
+    steady_error_deg: [0.8364950766974175, 12.519931620094123, 28.770617711972523]
+    l2_0_5_deg: 38.47438822101685
+    l2_4_5_deg: 31.38786265818272
 alternatives:
   friction:
     parameters: {coulomb_base_nm: 0.25132, coulomb_shoulder_nm: 12.03, coulomb_elbow_nm: 1.3985}
