@@ -93,13 +93,14 @@ class ControllerNode(Node):
         self.rejections.accept()
         self.q, self.qd = q, qd
         if self.watchdog.feed():
-            self.get_logger().warning("state is fresh again: commanding")
+            self.get_logger().warning("state is fresh again: commanding", throttle_duration_sec=1.0)
         if self.lockstep:
             self._on_tick()
 
     def _on_timer(self):
         if self.watchdog.tick():
-            self.get_logger().error(f"state stale for {self.watchdog.since} samples: withholding commands")
+            self.get_logger().error(f"state stale for {self.watchdog.since} samples: withholding commands; "
+                                    f"{self.watchdog.trips} times so far", throttle_duration_sec=1.0)
         if self.watchdog.tripped:
             self.withheld += 1
             return

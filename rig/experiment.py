@@ -36,6 +36,30 @@ GRAPH_ONLY_PARAMETERS = frozenset({
     "qos_depth", "publish_truth",
 })
 
+#: The nodes' input guards and watchdogs (docs/reliability.md): name → (type, low, high).
+RELIABILITY_PARAMETERS = {
+    "robot_sim_node": {"command_timeout_samples": (int, 0, 1_000_000), "command_limit_factor": (float, 1.0, 1e6),
+                       "strict_command_source": (bool, None, None)},
+    "encoder_node": {"max_speed_rad_s": (float, 0.0, 1e6)},
+    "controller_node": {"state_timeout_samples": (int, 0, 1_000_000), "max_position_rad": (float, 0.0, 1e9),
+                        "max_speed_rad_s": (float, 0.0, 1e9)},
+}
+
+
+def _check_reliability(path, sections, node, params) -> None:
+    for name, (kind, lo, hi) in RELIABILITY_PARAMETERS[node].items():
+        if name not in params:
+            continue
+        v = params[name]
+        ok = isinstance(v, bool) if kind is bool else (isinstance(v, kind) and not isinstance(v, bool))
+        if ok and lo is not None:
+            ok = lo <= v <= hi
+        if not ok:
+            what = "true or false" if kind is bool else (
+                f"an integer in [{lo}, {hi}]" if kind is int else f"a double in [{lo}, {hi}] (with a decimal point)")
+            raise ConfigError(path, _where(sections, node, name), f"expected {what}, got {v!r}")
+
+
 #: Defaults of the plant node's parameters (robot_sim_node/node.py declares the same).
 PLANT_DEFAULTS = {"substeps": 5, "friction_scale": 1.0}
 
@@ -202,7 +226,7 @@ def load_experiment(source) -> Experiment:
     cp = _node_parameters(sections, CONTROLLER)
     known = {"robot", "law", "target_deg", *GAIN_PARAMETERS}
     for name in cp:
-        if name not in known and name not in GRAPH_ONLY_PARAMETERS:
+        if name not in known and name not in GRAPH_ONLY_PARAMETERS and name not in RELIABILITY_PARAMETERS[CONTROLLER]:
             raise ConfigError(path, _where(sections, CONTROLLER, name), "unknown parameter of controller_node")
     values = {"law": cp.get("law", "he1")}
     if not isinstance(values["law"], str):
@@ -217,8 +241,10 @@ def load_experiment(source) -> Experiment:
     # -- plant -----------------------------------------------------------------------------
     pp = _node_parameters(sections, PLANT)
     for name in pp:
-        if name not in {"robot", "substeps", "friction_scale", "gravity_nm"} and name not in GRAPH_ONLY_PARAMETERS:
+        if name not in {"robot", "substeps", "friction_scale", "gravity_nm"} and name not in GRAPH_ONLY_PARAMETERS \
+                and name not in RELIABILITY_PARAMETERS[PLANT]:
             raise ConfigError(path, _where(sections, PLANT, name), "unknown parameter of robot_sim_node")
+    _check_reliability(path, sections, PLANT, pp)
     plant = dict(PLANT_DEFAULTS)
     if "substeps" in pp:
         s = pp["substeps"]
@@ -238,8 +264,10 @@ def load_experiment(source) -> Experiment:
 
     ep = _node_parameters(sections, ESTIMATOR)
     for name in ep:
-        if name != "robot" and name not in GRAPH_ONLY_PARAMETERS:
+        if name != "robot" and name not in GRAPH_ONLY_PARAMETERS and name not in RELIABILITY_PARAMETERS[ESTIMATOR]:
             raise ConfigError(path, _where(sections, ESTIMATOR, name), "unknown parameter of encoder_node")
+    _check_reliability(path, sections, ESTIMATOR, ep)
+    _check_reliability(path, sections, CONTROLLER, cp)
 
     return Experiment(path=path, robot=robot, controller=values, plant=plant, parameters=sections)
 

@@ -166,7 +166,7 @@ class RobotSimNode(Node):
         self.rejections.accept()
         self.command = command
         if self.watchdog.feed():
-            self.get_logger().warning("commands are back: drives enabled again")
+            self.get_logger().warning("commands are back: drives enabled again", throttle_duration_sec=1.0)
         if self.mode == "lockstep" and self.started and self._may_step():
             self.plant.step(self.draws.noisy_command(self.command))
             if self.rate_factor > 0:
@@ -180,7 +180,8 @@ class RobotSimNode(Node):
     def _on_tick(self):
         if self.watchdog.tick():
             self.get_logger().error(
-                f"no valid command for {self.watchdog.since} samples: drives disabled (zero torque)")
+                f"no valid command for {self.watchdog.since} samples: drives disabled (zero torque); "
+                f"{self.watchdog.trips} trips so far", throttle_duration_sec=1.0)
         command = self.command * 0.0 if self.watchdog.tripped else self.command
         if self._may_step():
             self.plant.step(self.draws.noisy_command(command))
