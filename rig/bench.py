@@ -425,7 +425,7 @@ def batch(config, quick: bool, runs_timed: int) -> dict:
     # Peer and accuracy, on the frictionless plant (solve_ivp has no stick-slip model).
     exp = load_experiment(config)
     fr = _frictionless(exp.robot)
-    dur = 1.0 if quick else 5.0
+    dur = 0.5 if quick else 5.0
     ours = run_experiment(config, duration_s=dur, plant_overrides={"friction": fr})
     ref = run_experiment(config, duration_s=dur, plant_overrides={"friction": fr}, substeps=250)
     q_peer, wall_peer = solve_ivp_peer(config, dur, fr)
@@ -494,11 +494,11 @@ def cmd_bench(args) -> int:
 
     if "batch" in sections:
         say("batch engine ...")
-        runs = args.sweep_runs or (10 if args.quick else 100)
+        runs = args.sweep_runs or (6 if args.quick else 100)
         result["batch"] = batch(args.config, args.quick, runs)
     if "lockstep" in sections:
         say("lockstep ...")
-        short, long_ = (1.0, 6.0) if args.quick else (1.0, 21.0)
+        short, long_ = (1.0, 4.0) if args.quick else (1.0, 21.0)
         result["lockstep"] = lockstep(args.config, short, long_, domain_id)
     if "realtime" in sections:
         duration = args.realtime_s or (15.0 if args.quick else 60.0)
