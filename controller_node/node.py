@@ -51,7 +51,7 @@ class ControllerNode(Node):
         self.max_qd = self.declare_parameter("max_speed_rad_s", 1e3, ParameterDescriptor(
             description="drop states with |q̇| beyond this", **ro, floating_point_range=[
                 FloatingPointRange(from_value=0.0, to_value=1e9)])).value
-        timeout = self.declare_parameter("state_timeout_samples", 8, ParameterDescriptor(
+        timeout = self.declare_parameter("state_timeout_samples", 20, ParameterDescriptor(
             description="realtime: withhold commands when the state is older than this many samples (0: off)",
             **ro, integer_range=[IntegerRange(from_value=0, to_value=1_000_000)])).value
         self.rejections = Rejections()
