@@ -133,12 +133,16 @@ def main(argv=None) -> int:
                 w["lat"], w["err"] = [], 0.0
                 next_row += args.every
         out, err = run.communicate()
+    except KeyboardInterrupt:  # Ctrl-C: stop the run, keep the rows measured so far
+        out, err = "", "interrupted"
+    except Exception as exc:  # rclpy's SIGINT handler shuts the context down first
+        out, err = "", f"interrupted ({type(exc).__name__})"
     finally:
         if run.poll() is None:
             run.send_signal(2)
             run.wait(timeout=60)
         node.destroy_node()
-        rclpy.shutdown()
+        rclpy.try_shutdown()
     result = {"command": " ".join(["bench/soak.py", *(argv or sys.argv[1:])]), "domain_id": domain,
               "rig_run_exit": run.returncode, "rows": rows}
     try:
