@@ -212,16 +212,9 @@ def run_experiment(config, law=None, target_deg=None, duration_s: float = 5.0, s
     from robot_sim_node.influences import draw as draw_influences
     from robot_sim_node.plant import Plant
 
-    from .experiment import Experiment, load_experiment
+    from .experiment import prepare
 
-    exp = config if isinstance(config, Experiment) else load_experiment(config)
-    changes = {}
-    if law is not None:
-        changes["law"] = law
-    if target_deg is not None:
-        changes["target_deg"] = [float(v) for v in target_deg]
-    if changes:
-        exp = exp.with_controller(**changes)
+    exp = prepare(config, law, target_deg)
     infl = Influences.of(influences)
     if not duration_s > 0:
         raise ValueError(f"duration_s must be > 0, got {duration_s}")

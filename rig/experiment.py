@@ -99,6 +99,21 @@ class Experiment:
         return out
 
 
+def prepare(config, law=None, target_deg=None) -> "Experiment":
+    """An experiment (file, name, mapping or loaded) with a run's law and target in force.
+
+    What ``rig run``, the batch engine and the lockstep graph runner share: load and
+    validate, then override ``law`` and ``target_deg`` when given (validated too).
+    """
+    exp = config if isinstance(config, Experiment) else load_experiment(config)
+    changes = {}
+    if law is not None:
+        changes["law"] = law
+    if target_deg is not None:
+        changes["target_deg"] = [float(v) for v in target_deg]
+    return exp.with_controller(**changes) if changes else exp
+
+
 def resolve(name_or_path) -> Path:
     """Path of an experiment: an existing file, or a name under ``config/`` (``.yaml`` optional)."""
     p = Path(name_or_path)

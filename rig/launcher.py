@@ -61,18 +61,12 @@ def register(sub) -> None:
 
 
 def cmd_run(args) -> int:
-    from .experiment import load_experiment, resolve
+    from .experiment import prepare, resolve
 
     if not (args.duration > 0 and math.isfinite(args.duration)):
         raise ConfigError("--duration", "-", "must be a positive number of seconds")
     cfg_path = resolve(args.config)
-    exp = load_experiment(cfg_path)
-    changes = {}
-    if args.law:
-        changes["law"] = args.law
-    if args.target:
-        changes["target_deg"] = [float(v) for v in args.target]
-    exp = exp.with_controller(**changes) if changes else exp
+    exp = prepare(cfg_path, args.law or None, args.target or None)
     robot, values = exp.robot, exp.controller
     bag_dir = None
     if not args.no_record:

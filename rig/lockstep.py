@@ -35,17 +35,10 @@ def run_experiment(config, law=None, target_deg=None, duration_s: float = 5.0, s
 
     from .batch import Influences, Result
     from .bag import open_bag
-    from .experiment import Experiment, load_experiment
+    from .experiment import prepare
     from .launcher import run_graph
 
-    exp = config if isinstance(config, Experiment) else load_experiment(config)
-    changes = {}
-    if law is not None:
-        changes["law"] = law
-    if target_deg is not None:
-        changes["target_deg"] = [float(v) for v in target_deg]
-    if changes:
-        exp = exp.with_controller(**changes)
+    exp = prepare(config, law, target_deg)
     infl = Influences.of(influences)
     robot = exp.robot
     n, T = robot["n"], robot["sample_period_s"]
