@@ -50,6 +50,9 @@ def register(sub) -> None:
                    help="lockstep pacing: at most this many simulated s per wall s (default 0: unpaced)")
     p.add_argument("--composed", action="store_true",
                    help="all nodes in one process under one executor (over real topics)")
+    p.add_argument("--calibration", default="none", metavar="none|auto|PATH",
+                   help="plant calibration: none (the robot file's plant, default), auto "
+                        "(config/calibration/<robot>.yaml, as rig reproduce uses), or a file")
     p.add_argument("--bag", help="record into this folder (default: bags/<UTC stamp>_<law>/)")
     p.add_argument("--no-record", action="store_true", help="do not record a bag")
     p.add_argument("--domain-id", type=int, default=None,
@@ -68,6 +71,7 @@ def cmd_run(args) -> int:
     cfg_path = resolve(args.config)
     exp = prepare(cfg_path, args.law or None, args.target or None)
     robot, values = exp.robot, exp.controller
+    overrides, calibration = plant_calibration(robot, args.calibration)
     bag_dir = None
     if not args.no_record:
         from .recorder import default_output
@@ -79,7 +83,7 @@ def cmd_run(args) -> int:
     if args.mode == "batch":
         from .batch import run_experiment
 
-        result = run_experiment(exp, duration_s=args.duration)
+        result = run_experiment(exp, duration_s=args.duration, plant_overrides=overrides)
         s = result.summary()
         summary = {"law": s["law"], "target_deg": s["target_deg"], "final_error_deg": s["final_error_deg"],
                    "peak_torque_nm": s["peak_tau_nm"], "samples": result.n_samples, "mode": "batch",
@@ -87,13 +91,24 @@ def cmd_run(args) -> int:
         if bag_dir is not None:
             result.to_bag(bag_dir)
     else:
-        summary = run_graph(args, cfg_path, robot, values, bag_dir)
+        extra = None
+        if overrides:
+            import tempfile
+
+            from .lockstep import plant_override_parameters
+
+            ref, plant = plant_override_parameters(robot, overrides, overrides.get("gravity_nm"),
+                                                   Path(tempfile.mkdtemp(prefix="rig_calibration_")))
+            extra = {contract.PLANT_NODE: plant, contract.ESTIMATOR_NODE: {"robot": ref},
+                     contract.CONTROLLER_NODE: {"robot": ref}}
+        summary = run_graph(args, cfg_path, robot, values, bag_dir, extra)
         if summary.get("error"):
             print(f"rig run: {summary['error']}", file=sys.stderr)
             if bag_dir is not None and (bag_dir / "metadata.yaml").exists():
                 print(f"rig run: the bag of the run so far is kept in {bag_dir}", file=sys.stderr)
             return 1
         summary["domain_id"] = args.domain_id
+    summary["calibration"] = calibration
     if bag_dir is not None:
         from .analysis import analyze
 
@@ -109,6 +124,16 @@ def cmd_run(args) -> int:
             print()
             print(format_report(summary["analysis"]))
     return 0
+
+
+def plant_calibration(robot: dict, choice: str):
+    """(plant overrides or None, calibration file or None) for ``--calibration``."""
+    from .reproduce import calibration_for
+
+    overrides, path = calibration_for(robot["name"], choice)
+    if overrides is None and choice not in ("none", "auto"):
+        raise ConfigError(choice, "robot", f"not a calibration of {robot['name']}")
+    return overrides, path
 
 
 def run_graph(args, cfg_path, robot, values, bag_dir, extra=None) -> dict:

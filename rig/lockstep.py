@@ -49,17 +49,9 @@ def run_experiment(config, law=None, target_deg=None, duration_s: float = 5.0, s
 
     with tempfile.TemporaryDirectory(prefix="rig_lockstep_") as tmp:
         tmp = Path(tmp)
-        robot_ref = robot["path"]
-        if overrides.get("friction"):
-            # The plant reads friction from its robot file: give it one with the override.
-            data = yaml.safe_load(Path(robot["path"]).read_text())
-            data["friction"] = {k: [float(x) for x in v] for k, v in overrides["friction"].items()}
-            robot_ref = str(tmp / f"{robot['name']}_override.yaml")
-            Path(robot_ref).write_text(yaml.safe_dump(data))
-        plant = {"substeps": steps, "friction_scale": float(exp.plant["friction_scale"]), "seed": int(seed),
-                 "robot": robot_ref, **{k: float(v) for k, v in infl.as_dict().items()}}
-        if gravity_nm is not None:
-            plant["gravity_nm"] = [float(v) for v in gravity_nm]
+        robot_ref, plant = plant_override_parameters(robot, overrides, gravity_nm, tmp)
+        plant.update({"substeps": steps, "friction_scale": float(exp.plant["friction_scale"]), "seed": int(seed),
+                      **{k: float(v) for k, v in infl.as_dict().items()}})
         values = dict(exp.controller)
         extra = {contract.PLANT_NODE: plant,
                  contract.ESTIMATOR_NODE: {"robot": robot_ref},
@@ -84,6 +76,29 @@ def run_experiment(config, law=None, target_deg=None, duration_s: float = 5.0, s
         t=np.arange(N) * T, wall_s=wall, extra={"engine": "lockstep-graph", "composed": composed},
         q_final=rows.pop("q_final"), qd_final=rows.pop("qd_final"), **rows,
     )
+
+
+def plant_override_parameters(robot: dict, overrides: dict, gravity_nm, folder: Path):
+    """Node parameters that give the graph's plant a calibration's friction and gravity.
+
+    The plant reads friction from its robot file, so a friction override becomes a copy of
+    the robot file with that section replaced, written into ``folder``; every node gets
+    it as ``robot`` (the controller still compensates the file's nominal gravity). The
+    true gravity goes to the plant's ``gravity_nm``. Returns (robot reference, plant
+    parameters).
+    """
+    import yaml
+
+    robot_ref = robot["path"]
+    if overrides.get("friction"):
+        data = yaml.safe_load(Path(robot["path"]).read_text())
+        data["friction"] = {k: [float(x) for x in v] for k, v in overrides["friction"].items()}
+        robot_ref = str(Path(folder) / f"{robot['name']}_override.yaml")
+        Path(robot_ref).write_text(yaml.safe_dump(data))
+    plant = {"robot": robot_ref}
+    if gravity_nm is not None:
+        plant["gravity_nm"] = [float(v) for v in gravity_nm]
+    return robot_ref, plant
 
 
 def _gains(values):

@@ -87,3 +87,21 @@ def test_graph_runner_equals_batch_with_influences_and_calibration():
         assert np.array_equal(getattr(g, name), getattr(b, name)), name
     plain = batch.run_experiment("buap_45_45_90", law="he2", duration_s=0.75)
     assert not np.array_equal(plain.q, b.q), "the influences and the calibration change the run"
+
+
+def test_rig_run_with_the_calibration_runs_the_calibrated_plant(domain_id, tmp_path):
+    from rig import batch
+    from rig.experiment import load_plant_overrides
+    from rig.robots import config_dir
+
+    calib = config_dir() / "calibration" / "buap_3dof.yaml"
+    out = subprocess.run([sys.executable, "-m", "rig.cli", "run", "--json", "--duration", "0.5", "--no-record",
+                          "--mode", "lockstep", "--calibration", "auto", "--domain-id", str(domain_id)],
+                         capture_output=True, text=True, timeout=100)
+    assert out.returncode == 0, out.stderr[-2000:]
+    summary = json.loads(out.stdout)
+    assert summary["calibration"] == str(calib)
+    ref = batch.run_experiment("buap_45_45_90", duration_s=0.5, plant_overrides=load_plant_overrides(calib))
+    plain = batch.run_experiment("buap_45_45_90", duration_s=0.5)
+    assert summary["final_error_deg"] == pytest.approx(list(ref.summary()["final_error_deg"]), abs=1e-9)
+    assert summary["final_error_deg"] != pytest.approx(list(plain.summary()["final_error_deg"]), abs=1e-6)
