@@ -129,6 +129,13 @@ def play(path, rate: float = 1.0, clock: bool = False, topics=None, loop: bool =
             if not loop or not rclpy.ok():
                 break
             shift += bag.duration_ns + period_ns
+        # Reliable readers may still be owed a resend: leave only once they acknowledged
+        # everything (or after 5 s), so a recorder of the replay gets every message.
+        from rclpy.duration import Duration
+
+        for pub in pubs.values():
+            if rclpy.ok():
+                pub.wait_for_all_acked(Duration(seconds=5))
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except BagError as exc:
