@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import subprocess
 import sys
 import tempfile
@@ -32,7 +31,7 @@ REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
 from rig import contract  # noqa: E402
-from rig.processes import executable, pick_domain_id, ros_env, start, stop  # noqa: E402
+from rig.processes import executable, pick_domain_id, ros_env, rss_kb, start, stop  # noqa: E402
 from rig.robots import config_dir  # noqa: E402
 
 LOAD_TOPIC = "/bench/load"
@@ -69,14 +68,6 @@ node.destroy_node(); rclpy.try_shutdown()
 """
 
 
-def rss_kb(pid: int) -> int | None:
-    try:
-        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
-            if line.startswith("VmRSS:"):
-                return int(line.split()[1])
-    except OSError:
-        return None
-    return None
 
 
 def analyse_bag(bag_dir: Path, period_ns: int) -> dict:

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import subprocess
 import sys
 import tempfile
@@ -27,7 +26,7 @@ REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
 from rig import contract  # noqa: E402
-from rig.processes import apply_ros_env, pick_domain_id  # noqa: E402
+from rig.processes import apply_ros_env, pick_domain_id, rss_kb  # noqa: E402
 
 NAMES = ("robot_sim_node", "encoder_node", "controller_node")
 
@@ -53,13 +52,6 @@ def processes(domain: int) -> dict:
     return found
 
 
-def rss_kb(pid: int):
-    try:
-        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
-            if line.startswith("VmRSS:"):
-                return int(line.split()[1])
-    except OSError:
-        return None
 
 
 def main(argv=None) -> int:

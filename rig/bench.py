@@ -94,13 +94,10 @@ def _proc_cpu_ticks(pid: int):
 
 
 def _proc_rss_mb(pid: int):
-    try:
-        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
-            if line.startswith("VmRSS:"):
-                return int(line.split()[1]) / 1024.0
-    except OSError:
-        pass
-    return None
+    from .processes import rss_kb
+
+    kb = rss_kb(pid)
+    return None if kb is None else kb / 1024.0
 
 
 def realtime(config: str, duration_s: float, domain_id: int) -> dict:

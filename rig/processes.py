@@ -147,3 +147,14 @@ def stop(children, sigint_wait_s: float = 5.0, sigterm_wait_s: float = 3.0) -> N
                 c.popen.wait(timeout=max(0.0, deadline - time.monotonic()))
             except subprocess.TimeoutExpired:
                 pass
+
+
+def rss_kb(pid: int):
+    """Resident set size of a process [kB] from /proc, or None when it is gone."""
+    try:
+        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1])
+    except OSError:
+        pass
+    return None

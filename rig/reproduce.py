@@ -320,13 +320,18 @@ def _by(rows, paper, target=None):
     return {r["law"]: r for r in rows if r["paper"] == paper and (target is None or r["target_deg"] == target)}
 
 
-def improvements(rows):
-    out = []
+def _terneus_targets(rows) -> list:
+    """The targets of paper 003's rows, in the order they first appear."""
     targets = []
     for r in rows:
         if r["paper"] == "terneus" and r["target_deg"] not in targets:
             targets.append(r["target_deg"])
-    for t in targets:
+    return targets
+
+
+def improvements(rows):
+    out = []
+    for t in _terneus_targets(rows):
         b = _by(rows, "terneus", t)
         if "pd" not in b:
             continue
@@ -350,11 +355,7 @@ def improvements(rows):
 def checks(rows):
     """The issue's fidelity targets, each (passed, text)."""
     out = []
-    targets = []
-    for r in rows:
-        if r["paper"] == "terneus" and r["target_deg"] not in targets:
-            targets.append(r["target_deg"])
-    for t in targets:
+    for t in _terneus_targets(rows):
         b = _by(rows, "terneus", t)
         if not all(k in b for k in ("he1", "he2", "he3", "pd")):
             continue
