@@ -35,4 +35,13 @@ def nominal_gravity(model: str, coeffs_nm):
     """ĝ as a function of q for a robot file's ``model`` and ``nominal_gravity_nm``."""
     fn = {"buap_3dof": gravity_buap_3dof, "sanchez_2dof": gravity_sanchez_2dof}[model]
     c = tuple(float(v) for v in coeffs_nm)
-    return lambda q: fn(q, c)
+
+    def g(q):
+        return fn(q, c)
+
+    # How the compiled regulator (rig.kernel.regulate) evaluates the same ĝ.
+    from rig.kernel import MODEL_KINDS
+
+    g.kernel_kind = MODEL_KINDS[model]
+    g.kernel_coefficients = c
+    return g

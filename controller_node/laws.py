@@ -147,51 +147,36 @@ class Regulator:
         self.target_rad = np.asarray(target_rad, dtype=float)
         self.torque_limit_nm = np.asarray(torque_limit_nm, dtype=float)
         self.gravity = gravity
-        # The per-joint constants as plain floats, for the scalar path of :meth:`command`.
-        g = {k: v.tolist() for k, v in self.gains.items()}
-        if law in ("pd", "pd_nocomp"):
-            self._k = list(zip(g["kp_nm_per_deg"], g["kv_nms_per_deg"]))
-        elif law in HE_LAMBDA_PER_DEG:
-            self._k = list(zip(g["kp_nm"], g["kv_nm"], g["alpha_s_per_deg"]))
-        else:
-            self._k = list(zip(g["kp_nm"], g["kv_nm"]))
-        self._target = self.target_rad.tolist()
-        self._limit = self.torque_limit_nm.tolist()
+        # The kernel's form of the law (rig.kernel.regulate).
+        from rig import kernel
+
+        self._law_id, self._lam = kernel.LAW_IDS[law]
+        group_keys = GAIN_KEYS[law][1]
+        n = len(self.target_rad)
+        self._K = np.zeros((3, n))
+        for row, key in enumerate(group_keys):
+            self._K[row] = self.gains[key]
+        self._gkind, self._gcoef = gravity_kernel_form(gravity, n)
+        self._regulate = kernel.regulate
 
     def command(self, q_rad, qd_rad_per_s):
         """(τ saturated, τ_raw), each shape (n,) [N·m].
 
-        The law of :func:`control_torque`, joint by joint in plain floats (numpy's per-call
-        cost dominates at n = 3); equal to it up to the rounding of the elementary
-        functions (``test_laws.py`` checks it).
+        The law of :func:`control_torque`, computed joint by joint by the kernel
+        (:func:`rig.kernel.regulate`, the batch engine's too); equal to it up to
+        the rounding of the elementary functions (``test_laws.py`` checks it).
         """
-        law = self.law
-        qs = q_rad.tolist() if hasattr(q_rad, "tolist") else list(q_rad)
-        vs = qd_rad_per_s.tolist() if hasattr(qd_rad_per_s, "tolist") else list(qd_rad_per_s)
-        e = [t - q for t, q in zip(self._target, qs)]
-        if law in ("pd", "pd_nocomp"):
-            raw = [kp * (x * _DEG) - kv * (v * _DEG) for (kp, kv), x, v in zip(self._k, e, vs)]
-        elif law in HE_LAMBDA_PER_DEG:
-            lam = HE_LAMBDA_PER_DEG[law]
-            raw = [kp * _he_f1(lam * x * _DEG) - kv * _he_f1(al * v * _DEG) for (kp, kv, al), x, v in zip(self._k, e, vs)]
-        else:
-            raw = [kp * _psi1(x) - kv * _psi1(v) for (kp, kv), x, v in zip(self._k, e, vs)]
-        if law != "pd_nocomp":
-            raw = [r + gq for r, gq in zip(raw, self.gravity(q_rad).tolist())]
-        tau = [min(max(r, -lim), lim) for r, lim in zip(raw, self._limit)]
-        return np.array(tau), np.array(raw)
+        n = len(self.target_rad)
+        tau, raw = np.empty(n), np.empty(n)
+        self._regulate(self._law_id, self._lam, self._K, self.target_rad, self.torque_limit_nm,
+                       self._gkind, self._gcoef, np.ascontiguousarray(q_rad, dtype=np.float64),
+                       np.ascontiguousarray(qd_rad_per_s, dtype=np.float64), tau, raw)
+        return tau, raw
 
 
-def _he_f1(x: float) -> float:
-    """:func:`he_f` of one float."""
-    if abs(x) > _F_SAT:
-        return 1.0 if x > 0 else -1.0
-    ch = math.cosh(x)
-    e = math.exp(-ch)
-    return math.sinh(x) * (1.0 - e) / (ch + e)
-
-
-def _psi1(x: float) -> float:
-    """:func:`psi` of one float."""
-    sech = 1.0 / math.cosh(min(max(x, -_F_SAT), _F_SAT))
-    return math.tanh(x) * math.sqrt(2.0 - sech * sech)
+def gravity_kernel_form(gravity, n):
+    """(kind, coefficients) of a nominal-gravity callable made by :func:`gravity.nominal_gravity`."""
+    kind = getattr(gravity, "kernel_kind", None)
+    if kind is None:
+        raise ValueError("the controller's gravity model must come from controller_node.gravity.nominal_gravity")
+    return kind, np.asarray(gravity.kernel_coefficients, dtype=np.float64)

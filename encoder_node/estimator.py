@@ -5,15 +5,15 @@ q_k = 2π c_k / cpr,   v_k = (q_k − q_{k−1}) / T,   v_0 = 0         (MODEL.m
 The counts are a 32-bit signed counter: the difference of two readings is taken
 modulo 2³² (wrap-safe), and the position is the unwrapped count, so a counter wrap
 is neither a position jump nor a velocity spike. Pure numpy; it knows nothing of the
-emulator (a real encoder board's counts are handled the same).
+emulator (a real encoder board's counts are handled the same). The arithmetic is
+:func:`rig.kernel.estimate`, which the batch engine's loop runs too.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-_SPAN = 1 << 32
-_HALF = 1 << 31
+from rig.kernel import estimate as _estimate
 
 
 class BackwardDifference:
@@ -39,7 +39,8 @@ class BackwardDifference:
 
     def reset(self) -> None:
         """Forget the history: the next sample is a first sample (velocity 0)."""
-        self._last = None
+        self._first = True
+        self._last = np.zeros(self.n, dtype=np.int64)
         self._unwrapped = np.zeros(self.n, dtype=np.int64)
 
     def update(self, counts):
@@ -60,13 +61,8 @@ class BackwardDifference:
         c = np.asarray(counts, dtype=np.int64)
         if c.shape != (self.n,):
             raise ValueError(f"expected {self.n} counts, got shape {c.shape}")
-        if self._last is None:
-            delta = np.zeros(self.n, dtype=np.int64)
-            self._unwrapped = c.copy()
-        else:
-            delta = (c - self._last + _HALF) % _SPAN - _HALF
-            self._unwrapped = self._unwrapped + delta
-        self._last = c
-        q = self._unwrapped * self.rad_per_count
-        v = delta * self.rad_per_count / self.period_s
+        q, v = np.empty(self.n), np.empty(self.n)
+        _estimate(np.ascontiguousarray(c), self._last, self._unwrapped, self._first, self.rad_per_count,
+                  self.period_s, q, v)
+        self._first = False
         return q, v

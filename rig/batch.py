@@ -207,11 +207,11 @@ def run_experiment(config, law=None, target_deg=None, duration_s: float = 5.0, s
     from controller_node.settings import regulator
     from encoder_node.estimator import BackwardDifference
     from robot_sim_node.dynamics import build_model
-    from robot_sim_node.encoder import quantize
     from robot_sim_node.friction import Friction
     from robot_sim_node.influences import draw as draw_influences
     from robot_sim_node.plant import Plant
 
+    from . import kernel
     from .experiment import prepare
 
     exp = prepare(config, law, target_deg)
@@ -241,17 +241,16 @@ def run_experiment(config, law=None, target_deg=None, duration_s: float = 5.0, s
     N = int(round(duration_s / T))
     arr = {k: np.empty((N, n)) for k in ("q", "qd", "q_est", "qd_est", "tau_cmd", "tau_raw", "tau_applied")}
     counts_log = np.empty((N, n), dtype=np.int64)
+    # The drive noise of every sample, drawn up front from the stream the plant node draws
+    # from one sample at a time (the same numbers: one stream, read in order).
+    noise = (draws.noise_rng.standard_normal((N, n)) * draws.noise_sd_nm) if draws.noisy else np.zeros((0, n))
+    q_final, qd_final = np.empty(n), np.empty(n)
     t0 = time.perf_counter()
-    for k in range(N):
-        arr["q"][k], arr["qd"][k] = plant.q, plant.qd
-        counts = quantize(plant.q, cpr)
-        q_est, qd_est = estimator.update(counts)
-        tau, raw = reg.command(q_est, qd_est)
-        counts_log[k] = counts
-        arr["q_est"][k], arr["qd_est"][k] = q_est, qd_est
-        arr["tau_cmd"][k], arr["tau_raw"][k] = tau, raw
-        plant.step(draws.noisy_command(tau))
-        arr["tau_applied"][k] = plant.tau_applied
+    kernel.run_loop(model.kind, model.kernel_constants(), plant.friction_rows, plant.torque_limit_nm, T, steps,
+                    plant.q, estimator.cpr.astype(np.float64), estimator.rad_per_count,
+                    reg._law_id, reg._lam, reg._K, reg.target_rad, reg.torque_limit_nm, reg._gkind, reg._gcoef,
+                    noise, N, arr["q"], arr["qd"], counts_log, arr["q_est"], arr["qd_est"], arr["tau_cmd"],
+                    arr["tau_raw"], arr["tau_applied"], q_final, qd_final)
     wall = time.perf_counter() - t0
 
     from controller_node.laws import GAIN_KEYS
@@ -265,6 +264,6 @@ def run_experiment(config, law=None, target_deg=None, duration_s: float = 5.0, s
                "gravity_nm": [float(v) for v in model.gravity_nm],
                "friction_factors": [float(v) for v in factors],
                "q0_rad": [float(v) for v in (np.zeros(n) if q0 is None else q0)]},
-        t=np.arange(N) * T, counts=counts_log, q_final=plant.q.copy(), qd_final=plant.qd.copy(),
+        t=np.arange(N) * T, counts=counts_log, q_final=q_final, qd_final=qd_final,
         wall_s=wall, **arr,
     )

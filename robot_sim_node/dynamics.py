@@ -29,6 +29,55 @@ class _GravityCoefficients:
         if len(g) != len(self._implied_shape):
             raise ValueError(f"expected {len(self._implied_shape)} gravity coefficients, got {len(g)}")
         self._g = g
+        self._kc = None
+
+    def kernel_constants(self):
+        """The constants vector ``c`` of :mod:`rig.kernel` (float64, cached)."""
+        if self._kc is None:
+            self._kc = np.array(self._constants() + self._g, dtype=np.float64)
+        return self._kc
+
+    @property
+    def kind(self) -> int:
+        """The model's id in :mod:`rig.kernel`."""
+        from rig.kernel import MODEL_KINDS
+        return MODEL_KINDS[self.model_name]
+
+    def mass_and_bias(self, q, qd):
+        """M(q) [kg·m²] and C(q, q̇) q̇ + g(q) [N·m] from the kernel's closed forms.
+
+        Returns
+        -------
+        M : ndarray, shape (n, n)
+        bias : ndarray, shape (n,)
+        """
+        from rig import kernel
+        M, bias = np.empty((self.n, self.n)), np.empty(self.n)
+        kernel.mass_and_bias(self.kind, self.kernel_constants(), _f64(q), _f64(qd), M, bias)
+        return M, bias
+
+    def forward_dynamics(self, q, qd, u):
+        """q̈ = M(q)⁻¹ (u − C(q, q̇) q̇ − g(q)), shape (n,) [rad/s²], from the kernel's closed forms.
+
+        Equal to solving with :meth:`mass_matrix`, :meth:`coriolis_matrix` and :meth:`gravity`
+        (``test_dynamics.py``). ``u``: generalised force other than C q̇ + g [N·m], shape (n,).
+        """
+        from rig import kernel
+        out = np.empty(self.n)
+        kernel.forward_dynamics(self.kind, self.kernel_constants(), _f64(q), _f64(qd), _f64(u), out)
+        return out
+
+    def constrained_dynamics(self, q, qd, u, stuck):
+        """q̈ with q̈_i = 0 for the ``stuck`` joints (bool, shape (n,)), the free ones solving their block of M."""
+        from rig import kernel
+        out = np.empty(self.n)
+        kernel.constrained_dynamics(self.kind, self.kernel_constants(), _f64(q), _f64(qd), _f64(u),
+                                    np.asarray(stuck, dtype=np.bool_), out)
+        return out
+
+
+def _f64(x):
+    return np.ascontiguousarray(x, dtype=np.float64)
 
 
 @dataclass(frozen=True)
@@ -83,6 +132,7 @@ class Buap3Dof(_GravityCoefficients):
     """
 
     n = 3
+    model_name = "buap_3dof"
     _implied_shape = (0, 0)
 
     def __init__(self, params: Buap3DofParams, gravity_nm=None):
@@ -145,109 +195,9 @@ class Buap3Dof(_GravityCoefficients):
         a, b = self._g
         return a * (1.0 - math.cos(q[1])) + b * (1.0 - math.cos(q[1] + q[2]))
 
-    def mass_and_bias(self, q, qd):
-        """M(q) and C(q, q̇) q̇ + g(q) in plain floats (the integrator's stuck-joint path).
-
-        Returns
-        -------
-        M : tuple of 3 tuples of 3 floats [kg·m²]
-        bias : tuple of 3 floats [N·m]
-            The closed forms of :meth:`forward_dynamics`: (C q̇)1 = 2 q̇1 (h2 q̇2 + h3 q̇3), …
-        """
-        q2, q3 = q[1], q[2]
-        d1, d2, d3 = qd[0], qd[1], qd[2]
-        s2, c2 = math.sin(q2), math.cos(q2)
-        s23, c23 = math.sin(q2 + q3), math.cos(q2 + q3)
-        s3, c3 = math.sin(q3), math.cos(q3)
-        b = self._beta
-        r = self._l2 * s2 + self._lc3 * s23
-        m11 = (self._I1 + self._a2 * s2 * s2 + self._I2z * c2 * c2 + self._I3x * s23 * s23
-               + self._I3z * c23 * c23 + self._m3 * r * r)
-        m22 = self._m22 + 2.0 * b * c3
-        m23 = self._m23 + b * c3
-        h2 = self._h2a * s2 * c2 + self._h3a * s23 * c23 + b * math.sin(2.0 * q2 + q3)
-        h3 = self._h3a * s23 * c23 + b * s2 * c23
-        ga, gb = self._g
-        g3 = gb * s23
-        bias = (2.0 * d1 * (h2 * d2 + h3 * d3),
-                -h2 * d1 * d1 - b * s3 * (2.0 * d2 * d3 + d3 * d3) + ga * s2 + g3,
-                -h3 * d1 * d1 + b * s3 * d2 * d2 + g3)
-        return ((m11, 0.0, 0.0), (0.0, m22, m23), (0.0, m23, self._m23)), bias
-
-    def forward_dynamics(self, q, qd, u):
-        """q̈ = M(q)⁻¹ (u − C(q, q̇) q̇ − g(q)) in plain floats (the integrator's hot path).
-
-        Uses the block structure of M (M12 = M13 = 0) and the closed forms
-        (C q̇)1 = 2 q̇1 (h2 q̇2 + h3 q̇3), (C q̇)2 = −h2 q̇1² − β s3 (2 q̇2 q̇3 + q̇3²),
-        (C q̇)3 = −h3 q̇1² + β s3 q̇2²; equal to solving with :meth:`mass_matrix`,
-        :meth:`coriolis_matrix` and :meth:`gravity` (checked by the tests).
-
-        Parameters
-        ----------
-        q, qd, u : sequences of 3 floats
-            Angles [rad], velocities [rad/s], generalised force other than C q̇ + g [N·m].
-
-        Returns
-        -------
-        tuple of 3 floats
-            q̈ [rad/s²].
-        """
-        q2, q3 = q[1], q[2]
-        d1, d2, d3 = qd[0], qd[1], qd[2]
-        s2, c2 = math.sin(q2), math.cos(q2)
-        s23, c23 = math.sin(q2 + q3), math.cos(q2 + q3)
-        s3, c3 = math.sin(q3), math.cos(q3)
-        b = self._beta
-        r = self._l2 * s2 + self._lc3 * s23
-        m11 = (self._I1 + self._a2 * s2 * s2 + self._I2z * c2 * c2 + self._I3x * s23 * s23
-               + self._I3z * c23 * c23 + self._m3 * r * r)
-        m22 = self._m22 + 2.0 * b * c3
-        m23 = self._m23 + b * c3
-        m33 = self._m23
-        h2 = self._h2a * s2 * c2 + self._h3a * s23 * c23 + b * math.sin(2.0 * q2 + q3)
-        h3 = self._h3a * s23 * c23 + b * s2 * c23
-        ga, gb = self._g
-        g3 = gb * s23
-        r1 = u[0] - 2.0 * d1 * (h2 * d2 + h3 * d3)
-        r2 = u[1] + h2 * d1 * d1 + b * s3 * (2.0 * d2 * d3 + d3 * d3) - ga * s2 - g3
-        r3 = u[2] + h3 * d1 * d1 - b * s3 * d2 * d2 - g3
-        det = m22 * m33 - m23 * m23
-        return (r1 / m11, (m33 * r2 - m23 * r3) / det, (m22 * r3 - m23 * r2) / det)
-
-    def constrained_dynamics(self, q, qd, u, stuck):
-        """q̈ with q̈_i = 0 for the ``stuck`` joints, the free ones solving their block of M.
-
-        M is block diagonal (joint 1 | joints 2–3), so every stuck set has a closed form:
-        a free joint 1 gives r1/m11; joints 2–3 both free the 2×2 solve of
-        :meth:`forward_dynamics`, one of them free r_i/m_ii. Plain floats, like it.
-        """
-        if not (stuck[1] or stuck[2]):
-            a = self.forward_dynamics(q, qd, u)
-            return (0.0, a[1], a[2]) if stuck[0] else a
-        q2, q3 = q[1], q[2]
-        d1, d2, d3 = qd[0], qd[1], qd[2]
-        s2, c2 = math.sin(q2), math.cos(q2)
-        s23, c23 = math.sin(q2 + q3), math.cos(q2 + q3)
-        s3, c3 = math.sin(q3), math.cos(q3)
-        b = self._beta
-        h2 = self._h2a * s2 * c2 + self._h3a * s23 * c23 + b * math.sin(2.0 * q2 + q3)
-        h3 = self._h3a * s23 * c23 + b * s2 * c23
-        ga, gb = self._g
-        g3 = gb * s23
-        a1 = 0.0
-        if not stuck[0]:
-            r = self._l2 * s2 + self._lc3 * s23
-            m11 = (self._I1 + self._a2 * s2 * s2 + self._I2z * c2 * c2 + self._I3x * s23 * s23
-                   + self._I3z * c23 * c23 + self._m3 * r * r)
-            a1 = (u[0] - 2.0 * d1 * (h2 * d2 + h3 * d3)) / m11
-        a2 = a3 = 0.0
-        if not stuck[1]:
-            r2 = u[1] + h2 * d1 * d1 + b * s3 * (2.0 * d2 * d3 + d3 * d3) - ga * s2 - g3
-            a2 = r2 / (self._m22 + 2.0 * b * c3)
-        if not stuck[2]:
-            r3 = u[2] + h3 * d1 * d1 - b * s3 * d2 * d2 - g3
-            a3 = r3 / self._m23
-        return (a1, a2, a3)
+    def _constants(self):
+        return (self._I1, self._a2, self._I2z, self._I3x, self._I3z, self._m3, self._l2, self._lc3,
+                self._m22, self._m23, self._beta, self._h2a, self._h3a)
 
 
 @dataclass(frozen=True)
@@ -292,6 +242,7 @@ class Sanchez2Dof(_GravityCoefficients):
     """
 
     n = 2
+    model_name = "sanchez_2dof"
     _implied_shape = (0,)
 
     def __init__(self, params: Sanchez2DofParams, gravity_nm=None):
@@ -329,41 +280,8 @@ class Sanchez2Dof(_GravityCoefficients):
         """V(q) [J], zero at home."""
         return self._g[0] * (1.0 - math.cos(q[1]))
 
-    def mass_and_bias(self, q, qd):
-        """M(q) and C(q, q̇) q̇ + g(q) in plain floats; see :meth:`Buap3Dof.mass_and_bias`."""
-        s2, c2 = math.sin(q[1]), math.cos(q[1])
-        d1, d2 = qd[0], qd[1]
-        bsc = self._B * s2 * c2
-        m11 = self._m11 + self._B * s2 * s2
-        m12 = self._k12 * c2
-        bias = (2.0 * bsc * d1 * d2 - self._k12 * s2 * d2 * d2, -bsc * d1 * d1 + self._g[0] * s2)
-        return ((m11, m12), (m12, self._m22)), bias
-
-    def forward_dynamics(self, q, qd, u):
-        """q̈ = M⁻¹ (u − C q̇ − g) in plain floats; see :meth:`Buap3Dof.forward_dynamics`."""
-        s2, c2 = math.sin(q[1]), math.cos(q[1])
-        d1, d2 = qd[0], qd[1]
-        bsc = self._B * s2 * c2
-        m11 = self._m11 + self._B * s2 * s2
-        m12 = self._k12 * c2
-        r1 = u[0] - (2.0 * bsc * d1 * d2 - self._k12 * s2 * d2 * d2)
-        r2 = u[1] + bsc * d1 * d1 - self._g[0] * s2
-        det = m11 * self._m22 - m12 * m12
-        return ((self._m22 * r1 - m12 * r2) / det, (m11 * r2 - m12 * r1) / det)
-
-    def constrained_dynamics(self, q, qd, u, stuck):
-        """q̈ with q̈_i = 0 for the ``stuck`` joints; see :meth:`Buap3Dof.constrained_dynamics`."""
-        if not (stuck[0] or stuck[1]):
-            return self.forward_dynamics(q, qd, u)
-        s2, c2 = math.sin(q[1]), math.cos(q[1])
-        d1, d2 = qd[0], qd[1]
-        bsc = self._B * s2 * c2
-        a1 = a2 = 0.0
-        if not stuck[0]:
-            a1 = (u[0] - (2.0 * bsc * d1 * d2 - self._k12 * s2 * d2 * d2)) / (self._m11 + self._B * s2 * s2)
-        if not stuck[1]:
-            a2 = (u[1] + bsc * d1 * d1 - self._g[0] * s2) / self._m22
-        return (a1, a2)
+    def _constants(self):
+        return (self._m11, self._B, self._k12, self._m22)
 
 
 def build_model(robot: dict, gravity_nm=None):

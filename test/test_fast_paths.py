@@ -1,4 +1,4 @@
-"""The plant's float fast paths equal the numpy forms they replace (to rounding)."""
+"""The kernel's closed forms and small solves equal the numpy matrix forms (to rounding)."""
 
 import itertools
 
@@ -32,7 +32,7 @@ def test_constrained_dynamics_and_mass_bias_match_numpy(name):
 
 
 def test_solve_free_matches_numpy():
-    from robot_sim_node.plant import _solve_free
+    from rig.kernel import solve_free
 
     rng = np.random.default_rng(3)
     for _ in range(100):
@@ -44,7 +44,9 @@ def test_solve_free_matches_numpy():
             a = np.zeros(3)
             if (~st).any():
                 a[~st] = np.linalg.solve(M[np.ix_(~st, ~st)], rhs[~st])
-            np.testing.assert_allclose(_solve_free(M.tolist(), rhs.tolist(), stuck), a, rtol=1e-12, atol=1e-12)
+            got = np.empty(3)
+            solve_free(M, rhs, st, got)
+            np.testing.assert_allclose(got, a, rtol=1e-12, atol=1e-12)
 
 
 @pytest.mark.parametrize("law", ["pd", "pd_nocomp", "he1", "he2", "he3", "psi"])
