@@ -159,6 +159,10 @@ class Regulator:
         self._gkind, self._gcoef = gravity_kernel_form(gravity, n)
         self._regulate = kernel.regulate
 
+    def warm(self) -> None:
+        """Load the compiled kernel now (one command at the target), not at the first sample."""
+        self.command(self.target_rad, np.zeros(len(self.target_rad)))
+
     def command(self, q_rad, qd_rad_per_s):
         """(τ saturated, τ_raw), each shape (n,) [N·m].
 

@@ -1,7 +1,10 @@
 """controller_node: estimated state in, saturated torque out.
 
-``mode: realtime``: on a 400 Hz timer from the latest estimate, as the rig's loop ran.
-``mode: lockstep``: once per estimate, on its arrival (no timer races the state).
+One command per accepted estimate, computed on its arrival (both modes): the rig's loop
+computes the torque of sample k from sample k's reading, and a free-running timer would
+instead race the estimate (its phase, random from run to run, decided whether a command
+used sample k or k − 1: 89–95 % fresh in ``rig bench`` before this, 99+ % after).
+``mode: realtime`` adds a 400 Hz timer that is the watchdog's clock (below).
 
 Parameters: ``robot`` (read-only), ``law``, ``target_deg`` and the gains
 ``<group>.<name>`` of :data:`controller_node.settings.GAIN_PARAMETERS`. A set is
@@ -10,9 +13,10 @@ node as it was) and applied in the post-set callback: the next sample uses it.
 
 Guards (rig/guard.py): a state whose position or velocity has the wrong length, a NaN or
 Inf, or beyond ``max_position_rad`` / ``max_speed_rad_s`` is dropped and counted. In
-realtime the controller withholds its command (publishes nothing) while its latest
-accepted state is older than ``state_timeout_samples`` of its own ticks, so the plant's
-watchdog takes over; it commands again at the next fresh state. /diagnostics ~1 Hz.
+realtime, when no state has been accepted for ``state_timeout_samples`` of its own ticks,
+the controller reports the stale input and counts each further tick as a withheld
+command (it never re-sends a command from an old state), so the plant's watchdog takes
+over; it commands again at the next fresh state. /diagnostics ~1 Hz.
 """
 
 import json
@@ -62,6 +66,7 @@ class ControllerNode(Node):
         if reason:
             raise ConfigError("parameters of " + self.get_fully_qualified_name(), "-", reason)
         self.regulator = regulator(self.values, self.robot)
+        self.regulator.warm()
         self._pending = None
         self.add_on_set_parameters_callback(self._validate)
         self.add_post_set_parameters_callback(self._apply)
@@ -94,17 +99,19 @@ class ControllerNode(Node):
         self.q, self.qd = q, qd
         if self.watchdog.feed():
             self.get_logger().warning("state is fresh again: commanding", throttle_duration_sec=1.0)
-        if self.lockstep:
-            self._on_tick()
+        # The law runs on every accepted state, as the rig's loop runs on every encoder
+        # reading: the command of sample k leaves as soon as sample k's state is in.
+        self._on_tick()
 
     def _on_timer(self):
+        """Realtime: the watchdog's 400 Hz clock. No state for state_timeout_samples ticks is
+        reported (ERROR on /diagnostics); every tick without one after that counts as a
+        withheld command (the controller never re-sends a command from an old state)."""
         if self.watchdog.tick():
             self.get_logger().error(f"state stale for {self.watchdog.since} samples: withholding commands; "
                                     f"{self.watchdog.trips} times so far", throttle_duration_sec=1.0)
         if self.watchdog.tripped:
             self.withheld += 1
-            return
-        self._on_tick()
 
     def _report(self):
         values = {**self.rejections.values(), **self.watchdog.values(), "commands_withheld": self.withheld}

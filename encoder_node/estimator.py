@@ -37,6 +37,11 @@ class BackwardDifference:
         self.n = len(self.cpr)
         self.reset()
 
+    def warm(self) -> None:
+        """Load the compiled kernel now (one update, then forgotten), not at the first sample."""
+        self.update(np.zeros(self.n, dtype=np.int64))
+        self.reset()
+
     def reset(self) -> None:
         """Forget the history: the next sample is a first sample (velocity 0)."""
         self._first = True

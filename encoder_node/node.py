@@ -38,6 +38,7 @@ class EncoderNode(Node):
         self.lockstep, observers, qos = declare_lockstep(self)
         self.n = robot["n"]
         self.estimator = BackwardDifference(robot["counts_per_rev"], robot["sample_period_s"])
+        self.estimator.warm()
         self.pub = self.create_publisher(JointState, contract.JOINT_STATES, qos)
         self.out = HoldUntilMatched(self, self.pub, 1 + observers) if self.lockstep else self.pub
         self.k = 0

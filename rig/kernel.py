@@ -78,6 +78,18 @@ _ROWS = 18 + 4  # + rows for the n×n mass matrix (n ≤ 4) … see _M0
 # -- dynamics ------------------------------------------------------------------------------
 
 @_jit
+def _angles(q2, q3):
+    """sin and cos of q2, q3, q2 + q3 and sin(2 q2 + q3) from four libm calls (angle addition)."""
+    s2 = math.sin(q2)
+    c2 = math.cos(q2)
+    s3 = math.sin(q3)
+    c3 = math.cos(q3)
+    s23 = s2 * c3 + c2 * s3
+    c23 = c2 * c3 - s2 * s3
+    return s2, c2, s3, c3, s23, c23, s2 * c23 + c2 * s23
+
+
+@_jit
 def mass_and_bias(kind, c, q, qd, M, bias):
     """M(q) [kg·m²] into ``M`` (n, n) and C(q, q̇) q̇ + g(q) [N·m] into ``bias`` (n,).
 
@@ -91,12 +103,7 @@ def mass_and_bias(kind, c, q, qd, M, bias):
         d1 = qd[0]
         d2 = qd[1]
         d3 = qd[2]
-        s2 = math.sin(q2)
-        c2 = math.cos(q2)
-        s23 = math.sin(q2 + q3)
-        c23 = math.cos(q2 + q3)
-        s3 = math.sin(q3)
-        c3 = math.cos(q3)
+        s2, c2, s3, c3, s23, c23, s223 = _angles(q2, q3)
         b = c[10]
         r = c[6] * s2 + c[7] * s23
         M[0, 0] = c[0] + c[1] * s2 * s2 + c[2] * c2 * c2 + c[3] * s23 * s23 + c[4] * c23 * c23 + c[5] * r * r
@@ -108,7 +115,7 @@ def mass_and_bias(kind, c, q, qd, M, bias):
         M[1, 2] = c[9] + b * c3
         M[2, 1] = M[1, 2]
         M[2, 2] = c[9]
-        h2 = c[11] * s2 * c2 + c[12] * s23 * c23 + b * math.sin(2.0 * q2 + q3)
+        h2 = c[11] * s2 * c2 + c[12] * s23 * c23 + b * s223
         h3 = c[12] * s23 * c23 + b * s2 * c23
         g3 = c[14] * s23
         bias[0] = 2.0 * d1 * (h2 * d2 + h3 * d3)
@@ -141,19 +148,14 @@ def forward_dynamics(kind, c, q, qd, u, out):
         d1 = qd[0]
         d2 = qd[1]
         d3 = qd[2]
-        s2 = math.sin(q2)
-        c2 = math.cos(q2)
-        s23 = math.sin(q2 + q3)
-        c23 = math.cos(q2 + q3)
-        s3 = math.sin(q3)
-        c3 = math.cos(q3)
+        s2, c2, s3, c3, s23, c23, s223 = _angles(q2, q3)
         b = c[10]
         r = c[6] * s2 + c[7] * s23
         m11 = c[0] + c[1] * s2 * s2 + c[2] * c2 * c2 + c[3] * s23 * s23 + c[4] * c23 * c23 + c[5] * r * r
         m22 = c[8] + 2.0 * b * c3
         m23 = c[9] + b * c3
         m33 = c[9]
-        h2 = c[11] * s2 * c2 + c[12] * s23 * c23 + b * math.sin(2.0 * q2 + q3)
+        h2 = c[11] * s2 * c2 + c[12] * s23 * c23 + b * s223
         h3 = c[12] * s23 * c23 + b * s2 * c23
         g3 = c[14] * s23
         r1 = u[0] - 2.0 * d1 * (h2 * d2 + h3 * d3)
@@ -197,14 +199,9 @@ def constrained_dynamics(kind, c, q, qd, u, stuck, out):
         d1 = qd[0]
         d2 = qd[1]
         d3 = qd[2]
-        s2 = math.sin(q2)
-        c2 = math.cos(q2)
-        s23 = math.sin(q2 + q3)
-        c23 = math.cos(q2 + q3)
-        s3 = math.sin(q3)
-        c3 = math.cos(q3)
+        s2, c2, s3, c3, s23, c23, s223 = _angles(q2, q3)
         b = c[10]
-        h2 = c[11] * s2 * c2 + c[12] * s23 * c23 + b * math.sin(2.0 * q2 + q3)
+        h2 = c[11] * s2 * c2 + c[12] * s23 * c23 + b * s223
         h3 = c[12] * s23 * c23 + b * s2 * c23
         g3 = c[14] * s23
         out[0] = 0.0
@@ -237,13 +234,20 @@ def constrained_dynamics(kind, c, q, qd, u, stuck, out):
 
 @_jit
 def solve_free(M, rhs, stuck, out):
+    """``out`` = a with a_i = 0 where stuck and M_ff a_f = rhs_f on the free joints (see _solve_free)."""
+    n = rhs.shape[0]
+    _solve_free(M, rhs, stuck, out, np.empty((n, n + 1)), np.empty(n, dtype=np.int64))
+
+
+@_jit
+def _solve_free(M, rhs, stuck, out, A, free):
     """``out`` = a with a_i = 0 where stuck and M_ff a_f = rhs_f on the free joints.
 
     Gaussian elimination with partial pivoting on the free block (n ≤ 4), in place of a
-    LAPACK call so that the rounding is the same everywhere. M (n, n), rhs (n,), stuck (n,) bool.
+    LAPACK call so that the rounding is the same everywhere. M (n, n), rhs (n,), stuck (n,) bool;
+    scratch ``A`` (n, n + 1) float and ``free`` (n,) int64.
     """
     n = rhs.shape[0]
-    free = np.empty(n, dtype=np.int64)
     k = 0
     for i in range(n):
         out[i] = 0.0
@@ -252,7 +256,6 @@ def solve_free(M, rhs, stuck, out):
             k += 1
     if k == 0:
         return
-    A = np.empty((k, k + 1))
     for r in range(k):
         for j in range(k):
             A[r, j] = M[free[r], free[j]]
@@ -304,7 +307,7 @@ def _sliding_friction(fr, i, v, d):
 
 
 @_jit
-def _mode(kind, c, fr, q, qd, tau, stuck, direction, work):
+def _mode(kind, c, fr, q, qd, tau, stuck, direction, work, A, free):
     """Stuck set and frozen directions of motion at the start of a (sub)step.
 
     A joint with q̇_i = 0 is stuck while the torque friction must supply to hold it,
@@ -342,7 +345,7 @@ def _mode(kind, c, fr, q, qd, tau, stuck, direction, work):
         for i in range(n):
             d = direction[i]
             rhs[i] = base[i] - _sliding_friction(fr, i, qd[i], d) if d != 0.0 else base[i]
-        solve_free(M, rhs, stuck, a)
+        _solve_free(M, rhs, stuck, a, A, free)
         best = -math.inf
         i_best = -1
         hold = 0.0
@@ -450,7 +453,7 @@ def _locate_crossing(kind, c, fr, q, qd, tau, h, stuck, direction, j, qd_j_end, 
 
 
 @_jit
-def _project(kind, c, q, qd, constrained, work):
+def _project(kind, c, q, qd, constrained, work, A, free):
     """M-orthogonal projection of q̇ onto {q̇_i = 0 for i in constrained}, in place.
 
     The plastic impulse that stops the constrained joints: the free joints take
@@ -469,13 +472,13 @@ def _project(kind, c, q, qd, constrained, work):
                 s += M[i, j] * qd[j]
         rhs[i] = s
     dv = work[_ACC]
-    solve_free(M, rhs, constrained, dv)
+    _solve_free(M, rhs, constrained, dv, A, free)
     for i in range(n):
         qd[i] = 0.0 if constrained[i] else qd[i] + dv[i]
 
 
 @_jit
-def _substep(kind, c, fr, q, qd, tau, h, work, stuck, direction, crossed, constrained):
+def _substep(kind, c, fr, q, qd, tau, h, work, stuck, direction, crossed, constrained, A, free):
     """Advance (q, qd) in place by h [s], splitting at velocity zero crossings (plant.py)."""
     n = q.shape[0]
     q1 = work[_Q1]
@@ -483,7 +486,7 @@ def _substep(kind, c, fr, q, qd, tau, h, work, stuck, direction, crossed, constr
     remaining = h
     splits = 0
     while remaining > 0.0:
-        _mode(kind, c, fr, q, qd, tau, stuck, direction, work)
+        _mode(kind, c, fr, q, qd, tau, stuck, direction, work, A, free)
         _rk4(kind, c, fr, q, qd, tau, remaining, stuck, direction, q1, qd1, work)
         any_crossed = False
         for i in range(n):
@@ -515,7 +518,7 @@ def _substep(kind, c, fr, q, qd, tau, h, work, stuck, direction, crossed, constr
                 splits += 1
             for i in range(n):
                 constrained[i] = stuck[i] or crossed[i]
-            _project(kind, c, q1, qd1, constrained, work)
+            _project(kind, c, q1, qd1, constrained, work, A, free)
         for i in range(n):
             q[i] = q1[i]
             qd[i] = qd1[i]
@@ -546,21 +549,30 @@ def plant_step(kind, c, fr, limit, dt, substeps, q, qd, tau_cmd, tau_applied):
         Receives the clamped torque [N·m].
     """
     n = q.shape[0]
-    for i in range(n):
+    _clamp(tau_cmd, limit, tau_applied)
+    _plant_step(kind, c, fr, dt, substeps, q, qd, tau_applied, np.empty((_ROWS, n)), np.zeros((3, n), dtype=np.bool_),
+                np.empty((n, n + 1)), np.empty(n, dtype=np.int64))
+
+
+@_jit
+def _clamp(tau_cmd, limit, tau_applied):
+    """The amplifiers: τ = clip(τ_cmd, −limit, limit) into ``tau_applied`` (NaN stays NaN)."""
+    for i in range(tau_cmd.shape[0]):
         t = tau_cmd[i]
         if t > limit[i]:
             t = limit[i]
         elif t < -limit[i]:
             t = -limit[i]
         tau_applied[i] = t
-    work = np.empty((_ROWS, n))
-    stuck = np.zeros(n, dtype=np.bool_)
-    direction = work[_DIR]
-    crossed = np.zeros(n, dtype=np.bool_)
-    constrained = np.zeros(n, dtype=np.bool_)
+
+
+@_jit
+def _plant_step(kind, c, fr, dt, substeps, q, qd, tau, work, flags, A, free):
+    """plant_step after the clamp, on caller-owned scratch: ``work`` (_ROWS, n), ``flags`` (3, n)
+    bool, ``A`` (n, n + 1), ``free`` (n,) int64."""
     h = dt / substeps
     for _ in range(substeps):
-        _substep(kind, c, fr, q, qd, tau_applied, h, work, stuck, direction, crossed, constrained)
+        _substep(kind, c, fr, q, qd, tau, h, work, flags[0], work[_DIR], flags[1], flags[2], A, free)
 
 
 # -- encoder board and estimator ------------------------------------------------------------
@@ -671,6 +683,10 @@ def run_loop(kind, c, fr, drive_limit, dt, substeps, q0, cpr, rad_per_count,
     raw = np.zeros(n)
     cmd = np.zeros(n)
     applied = np.zeros(n)
+    work = np.empty((_ROWS, n))
+    flags = np.zeros((3, n), dtype=np.bool_)
+    A = np.empty((n, n + 1))
+    free = np.empty(n, dtype=np.int64)
     noisy = noise.shape[0] > 0
     for k in range(n_samples):
         for i in range(n):
@@ -686,7 +702,8 @@ def run_loop(kind, c, fr, drive_limit, dt, substeps, q0, cpr, rad_per_count,
             tau_log[k, i] = tau[i]
             raw_log[k, i] = raw[i]
             cmd[i] = tau[i] + noise[k, i] if noisy else tau[i]
-        plant_step(kind, c, fr, drive_limit, dt, substeps, q, qd, cmd, applied)
+        _clamp(cmd, drive_limit, applied)
+        _plant_step(kind, c, fr, dt, substeps, q, qd, applied, work, flags, A, free)
         for i in range(n):
             applied_log[k, i] = applied[i]
 

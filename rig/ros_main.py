@@ -4,11 +4,20 @@ rclpy.init / spin / shutdown with the Jazzy traps handled: no ``with rclpy.init(
 ExternalShutdownException on SIGINT/SIGTERM, the EventsExecutor driven by
 ``spin_once`` so that it notices the shutdown. A configuration error ends the process
 with its one-line message and exit code 2, without a traceback.
+
+Before spinning, every object built so far is moved out of the garbage collector's sight
+(``gc.freeze``) and the young-generation threshold raised, so that a collection pass
+(which walks every tracked object) does not land inside a 2.5 ms period; the nodes'
+per-message garbage is acyclic and freed by reference counting.
 """
 
 from __future__ import annotations
 
+import gc
 import sys
+
+#: gc.set_threshold for the spinning nodes (Python's default is (700, 10, 10)).
+GC_THRESHOLD = (50_000, 20, 100)
 
 
 def run_node(node_factory, args=None) -> int:
@@ -39,6 +48,9 @@ def run_nodes(nodes_factory, args=None) -> int:
             executor = SingleThreadedExecutor()
         for node in nodes:
             executor.add_node(node)
+        gc.collect()
+        gc.freeze()
+        gc.set_threshold(*GC_THRESHOLD)
         while rclpy.ok():
             executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):

@@ -94,6 +94,7 @@ class RobotSimNode(Node):
         friction = self.draws.friction(Friction.from_dict(robot["friction"], fscale))
         self.plant = Plant(model, friction, robot["torque_limit_nm"], robot["sample_period_s"], substeps,
                            q0_rad=self.draws.q0_rad)
+        self.plant.warm()
         self.command = np.zeros(robot["n"])
         factor = self.declare_parameter("command_limit_factor", 10.0, ParameterDescriptor(
             description="reject commands beyond this many times the torque limit", floating_point_range=[

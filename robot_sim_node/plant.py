@@ -75,6 +75,12 @@ class Plant:
         """Actuator saturation: τ clipped to ±limit elementwise, shape (n,) [N·m]."""
         return np.clip(np.asarray(tau_nm, dtype=float), -self.torque_limit_nm, self.torque_limit_nm)
 
+    def warm(self) -> None:
+        """Load the compiled kernel now (one step of a copy), not at the first sample of a run."""
+        q, qd, tau = self.q.copy(), self.qd.copy(), np.empty(self.model.n)
+        kernel.plant_step(self.model.kind, self.model.kernel_constants(), self.friction_rows,
+                          self.torque_limit_nm, self.dt_s, self.substeps, q, qd, np.zeros(self.model.n), tau)
+
     def step(self, tau_cmd_nm) -> None:
         """Advance one sample period under the (clamped) command held constant."""
         q, qd = self.q.copy(), self.qd.copy()
