@@ -12,7 +12,11 @@ it published), drains and stops the recorder, then reads the bag:
 * /bench/load: published (the publisher's count) vs recorded, and the gaps in the
   sequence numbers (lost = published - recorded; duplicates and reordering counted);
 * /sim/joint_states and /encoder/counts: the truth's sample index k = stamp/T, so the
-  missing k between the first and last recorded are what the recorder lost.
+  missing k between the first and last recorded are what the recorder lost;
+* every topic: the messages the recorder's callbacks received (its own count, kept in the
+  bag's metadata.yaml, ``custom_data``) against the messages in the bag — what the recorder
+  lost of what it received (``recorder_lost_of_received``), apart from what the middleware
+  never delivered to it (published − received).
 
 Prints one JSON object (and writes it with --json). Not a test (make test never runs it).
 """
@@ -75,8 +79,16 @@ def analyse_bag(bag_dir: Path, period_ns: int) -> dict:
 
     from rig.bag import Bag
 
+    from rig.recorder import RECEIVED_KEY
+
     bag = Bag(bag_dir)
     out = {"topics": {name: info.count for name, info in bag.topics.items()}}
+    # What the recorder's callbacks received (its own count, in metadata.yaml) against what
+    # the bag holds: the recorder's own losses, apart from what DDS never delivered.
+    received = json.loads(((bag.metadata or {}).get("custom_data") or {}).get(RECEIVED_KEY, "null") or "null")
+    out["received_by_recorder"] = received
+    out["recorder_lost_of_received"] = None if received is None else int(sum(
+        max(0, n - out["topics"].get(t, 0)) for t, n in received.items()))
     seqs = [m.data.data for m in bag.messages([LOAD_TOPIC], decode=True)]
     s = np.asarray(seqs, dtype=np.int64)
     uniq = np.unique(s)

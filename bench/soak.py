@@ -5,11 +5,12 @@
 Runs ``rig run --duration D --json`` (realtime, HE1 to [45, 45, 90] deg, ``--record`` to
 also record a bag) on a domain picked here, and joins that domain with a probe node that
 takes, for every /encoder/counts message, the wall time until the next torque command
-arrives (the loop latency seen from outside: estimator + controller's timer phase, 0-2.5
-ms, + transport) and the error of the truth against the target. Every ``--every`` s it
+arrives (the loop latency seen from outside: estimator + controller + transport) and the error of the truth against the target. Every ``--every`` s it
 writes one row: t, RSS [kB] of each process of the run (found in /proc by name and
 ROS_DOMAIN_ID), latency median / p99 / max [ms] of the window, the worst |error| [deg] of
-the window, and the plant's watchdog trips and rejections (from /diagnostics).
+the window, and the plant's watchdog trips and rejections (from /diagnostics). The JSON
+ends with ``end_summary``: RSS start/end/max per process, latency of the first and last
+window, the worst error in the second half, watchdog trips.
 """
 
 from __future__ import annotations
@@ -52,6 +53,31 @@ def processes(domain: int) -> dict:
     return found
 
 
+
+
+def summarize(rows) -> dict:
+    """Start against end: RSS of each process (first and last row that has it, and the
+    largest), latency of the first and last full window, watchdog trips, worst error late."""
+    with_rss = [r for r in rows if r["rss_kb"]]
+    names = sorted({n for r in with_rss for n in r["rss_kb"]})
+    rss = {}
+    for n in names:
+        seen = [(r["t_s"], r["rss_kb"][n]) for r in with_rss if r["rss_kb"].get(n) is not None]
+        if seen:
+            rss[n] = {"start_kb": seen[0][1], "start_t_s": seen[0][0], "end_kb": seen[-1][1],
+                      "end_t_s": seen[-1][0], "max_kb": max(v for _, v in seen),
+                      "growth_kb": seen[-1][1] - seen[0][1]}
+    lat = [r for r in rows if r["latency_ms"] and r["latency_ms"]["n"] > 100]
+    out = {"rss": rss}
+    if lat:
+        out["latency_ms"] = {"start": {**lat[0]["latency_ms"], "t_s": lat[0]["t_s"]},
+                             "end": {**lat[-1]["latency_ms"], "t_s": lat[-1]["t_s"]},
+                             "worst_window_p99": max(r["latency_ms"]["p99"] for r in lat)}
+    late = rows[len(rows) // 2:]
+    out["max_abs_error_deg_second_half"] = max((r["max_abs_error_deg"] for r in late), default=None)
+    out["watchdog_trips_end"] = rows[-1]["watchdog_trips"] if rows else None
+    out["rejected_end"] = rows[-1]["rejected"] if rows else None
+    return out
 
 
 def main(argv=None) -> int:
@@ -136,7 +162,7 @@ def main(argv=None) -> int:
         node.destroy_node()
         rclpy.try_shutdown()
     result = {"command": " ".join(["bench/soak.py", *(argv or sys.argv[1:])]), "domain_id": domain,
-              "rig_run_exit": run.returncode, "rows": rows}
+              "rig_run_exit": run.returncode, "end_summary": summarize(rows), "rows": rows}
     try:
         result["summary"] = json.loads(out.strip().splitlines()[-1])
         result["summary"].pop("analysis", None)

@@ -28,7 +28,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 
-from rig import contract
+from rig import cdr, contract
 from rig.robots import ConfigError, load_robot
 from rig.guard import Rejections, Watchdog, check_vector
 from rig.ros_main import Diagnostics, HoldUntilMatched, declare_lockstep, log_rejection, run_node
@@ -77,7 +77,7 @@ class ControllerNode(Node):
         self.pub_status = self.create_publisher(String, contract.CONTROLLER_STATUS, latched)
         self.create_subscription(JointState, contract.JOINT_STATES, self._on_state, qos)
         self.q = self.qd = None
-        self.msg_torque, self.msg_raw = Float64MultiArray(), Float64MultiArray()
+        self.enc = cdr.MultiArrayEncoder(self.robot["n"], "float64")  # rig/cdr.py
         if self.lockstep:
             self.out_torque = HoldUntilMatched(self, self.pub_torque, 1 + observers)
             self.out_raw = HoldUntilMatched(self, self.pub_raw, observers)
@@ -126,10 +126,8 @@ class ControllerNode(Node):
         if self.q is None:
             return
         tau, raw = self.regulator.command(self.q, self.qd)
-        self.msg_torque.data = tau.tolist()
-        self.msg_raw.data = raw.tolist()
-        self.out_raw.publish(self.msg_raw)
-        self.out_torque.publish(self.msg_torque)
+        self.out_raw.publish(self.enc.encode(raw.tolist()))
+        self.out_torque.publish(self.enc.encode(tau.tolist()))
 
     def _validate(self, params):
         proposed = dict(self.values)

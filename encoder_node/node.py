@@ -21,7 +21,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Int32MultiArray
 
-from rig import contract
+from rig import cdr, contract
 from rig.robots import load_robot
 from rig.guard import Rejections, check_counts
 from rig.ros_main import Diagnostics, HoldUntilMatched, declare_lockstep, log_rejection, run_node
@@ -51,7 +51,7 @@ class EncoderNode(Node):
         self.rejections = Rejections()
         self.diagnostics = Diagnostics(self, f"{contract.ESTIMATOR_NODE}: counts input", self._report)
         self.create_subscription(Int32MultiArray, contract.ENCODER_COUNTS, self._on_counts, qos)
-        self.msg = JointState(name=list(robot["joint_names"]))
+        self.enc = cdr.JointStateEncoder(robot["joint_names"], (self.n, self.n, 0))  # rig/cdr.py
 
     def _on_counts(self, msg):
         jump = None if self.max_jump is None else self.max_jump * (1 + self.missed)
@@ -63,14 +63,12 @@ class EncoderNode(Node):
         self.rejections.accept()
         self.previous, self.missed = counts, 0
         q, v = self.estimator.update(msg.data)
-        m = self.msg
         if self.lockstep:
-            contract.ns_to_stamp(round(self.k * self.estimator.period_s * 1e9), m.header.stamp)
+            t_ns = round(self.k * self.estimator.period_s * 1e9)
         else:
-            m.header.stamp = self.get_clock().now().to_msg()
+            t_ns = self.get_clock().now().nanoseconds
         self.k += 1
-        m.position, m.velocity = q.tolist(), v.tolist()
-        self.out.publish(m)
+        self.out.publish(self.enc.encode(t_ns, q.tolist(), v.tolist()))
 
     def _report(self):
         r = self.rejections

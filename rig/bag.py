@@ -288,7 +288,7 @@ class TopicInfo:
 
 
 def bag_metadata(file_names: list[str], topics: Iterable[TopicInfo], start_ns: int, end_ns: int,
-                 compression: str = "", file_counts: list[int] | None = None) -> dict:
+                 compression: str = "", file_counts: list[int] | None = None, custom_data: dict | None = None) -> dict:
     """The ``rosbag2_bagfile_information`` mapping (version 9) of a single-file bag."""
     topics = list(topics)
     count = sum(t.count for t in topics)
@@ -312,7 +312,8 @@ def bag_metadata(file_names: list[str], topics: Iterable[TopicInfo], start_ns: i
              "message_count": int(file_counts[i] if file_counts else count)}
             for i, name in enumerate(file_names)
         ],
-        "custom_data": {"dd_rig.chunk_compression": compression} if compression else None,
+        "custom_data": ({**({"dd_rig.chunk_compression": compression} if compression else {}),
+                         **(custom_data or {})} or None),
         "ros_distro": "jazzy",
     }
 
@@ -354,6 +355,8 @@ class BagWriter:
         self._mcap.start(profile="ros2", library=f"{LIBRARY}; {LIBRARY_IDENTIFIER}")
         self._file.flush()
         self.chunk_interval_ns = int(chunk_interval_ns)
+        #: Extra ``custom_data`` entries (str → str) for metadata.yaml, e.g. the recorder's receipts.
+        self.custom_data: dict[str, str] = {}
         self.topics: dict[str, TopicInfo] = {}
         self._channels: dict[str, int] = {}
         self._schemas: dict[str, int] = {}
@@ -416,7 +419,7 @@ class BagWriter:
 
     def metadata(self) -> dict:
         return bag_metadata([self.file_name], self.topics.values(), self.start_ns or 0, self.end_ns or 0,
-                            self.compression)
+                            self.compression, custom_data=self.custom_data)
 
     def close(self) -> dict:
         """Finish the MCAP file (summary, footer) and write ``metadata.yaml``; returns the metadata."""

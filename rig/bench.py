@@ -26,6 +26,7 @@ Timings are noisy on a shared machine: the load average is part of the report.
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 import platform
@@ -334,13 +335,18 @@ def lockstep(config, short_s, long_s, domain_id) -> dict:
 
 # -- 3. batch ---------------------------------------------------------------------------------
 
+@functools.lru_cache(maxsize=4)
+def _experiment(config):
+    from .experiment import load_experiment
+
+    return load_experiment(config)
+
+
 def _sweep_one(args):
     from .batch import run_experiment
 
     config, kv0 = args
-    from .experiment import load_experiment
-
-    exp = load_experiment(config)
+    exp = _experiment(config)  # read once per worker, as rig sweep does
     kv = list(exp.controller["he1.kv_nm"])
     kv[0] = float(kv0)
     exp = exp.with_controller(**{"law": "he1", "he1.kv_nm": kv})
@@ -356,7 +362,7 @@ def sweep(config, runs_timed: int) -> dict:
     gains = np.linspace(0.5, 20.0, runs_timed)
     t0 = time.perf_counter()
     with ProcessPoolExecutor(workers) as pool:
-        walls = list(pool.map(_sweep_one, [(config, g) for g in gains]))
+        walls = list(pool.map(_sweep_one, [(config, g) for g in gains], chunksize=max(1, runs_timed // (8 * workers))))
     wall = time.perf_counter() - t0
     return {"runs_timed": runs_timed, "workers": workers, "wall_s_timed": wall,
             "sweep_1000_wall_s": wall * 1000.0 / runs_timed,
@@ -491,7 +497,7 @@ def cmd_bench(args) -> int:
 
     if "batch" in sections:
         say("batch engine ...")
-        runs = args.sweep_runs or (6 if args.quick else 100)
+        runs = args.sweep_runs or (200 if args.quick else 1000)
         result["batch"] = batch(args.config, args.quick, runs)
     if "lockstep" in sections:
         say("lockstep ...")

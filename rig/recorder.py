@@ -42,6 +42,8 @@ from pathlib import Path
 from . import contract
 
 NODE_NAME = "rig_recorder"
+#: metadata.yaml custom_data key: JSON {topic: messages the recorder's callbacks received}.
+RECEIVED_KEY = "dd_rig.recorder_received"
 #: Depth of the recorder's subscription queues (it must not drop a burst).
 RECORD_DEPTH = 1000
 EXTRA_TYPES = {
@@ -186,6 +188,7 @@ def make_recorder_node(output, topics=None, all_topics=False, use_sim_time=False
                     self.writer.topics[name].offered_qos_profiles = [_qos_to_dict(p.qos_profile) for p in pubs]
 
         def _on_message(self, name, data):
+            self.received[name] = self.received.get(name, 0) + 1  # counted on receipt, before the writer
             t = self.get_clock().now().nanoseconds
             if name not in self.added:
                 pubs = self.get_publishers_info_by_topic(name)
@@ -210,6 +213,10 @@ def make_recorder_node(output, topics=None, all_topics=False, use_sim_time=False
                 tmp.replace(path)
 
         def finish(self):
+            # What the callbacks received, per topic, beside what the writer wrote (the
+            # topics' message_count): equal unless the recorder lost something it had.
+            self.writer.custom_data[RECEIVED_KEY] = json.dumps(dict(sorted(self.received.items())),
+                                                                separators=(",", ":"))
             return self.writer.close()
 
     return Recorder()

@@ -28,9 +28,11 @@ plant keeps the last valid command (as if the message had been lost). In realtim
 ``command_timeout_samples`` samples without a valid command the drives are disabled
 (zero torque) until a valid command arrives. On /diagnostics (~1 Hz): the counts, the
 watchdog, and every publisher on the command topic (more than one is reported). With
-``strict_command_source`` every command is refused (reason ``source``) while any node but
-the topic's owner publishes on the command topic (graph introspection: node names of the
-matched writers; this rclpy cannot give a message's publisher GID under the EventsExecutor).
+``strict_command_source`` every command is refused (reason ``source``) unless the command
+topic has exactly one writer, of the node owning the topic, and it is the writer (DDS
+endpoint GID) pinned when strict mode was set — a stray that takes the controller's name
+after the controller died is a new GID, refused until strict mode is set again (graph
+introspection; this rclpy cannot give a message's publisher GID under the EventsExecutor).
 """
 
 import sys
@@ -46,7 +48,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, Int32MultiArray
 
-from rig import contract
+from rig import cdr, contract
 from rig.robots import load_robot
 from rig.guard import Rejections, Watchdog, check_vector
 from rig.ros_main import Diagnostics, declare_lockstep, log_rejection, run_node
@@ -107,7 +109,8 @@ class RobotSimNode(Node):
         self.watchdog = Watchdog(timeout if self.mode == "realtime" else 0)
         self._publishers_seen = 1
         self.strict = self.declare_parameter("strict_command_source", False, ParameterDescriptor(
-            description="refuse every command while a node other than the command topic's owner publishes on it"
+            description="refuse every command unless the command topic's only writer is its owner node, "
+                        "the writer (GID) pinned when this was set"
         )).value
         self._sources_ok = True
         self.enabled = self.get_parameter("enabled").value
@@ -116,8 +119,10 @@ class RobotSimNode(Node):
         self.pub_truth = self.create_publisher(JointState, contract.TRUE_JOINT_STATES, qos)
         self.sub_command = None
         self._subscribe(self.get_parameter("command_topic").value)
-        self.msg_counts = Int32MultiArray()
-        self.msg_truth = JointState(name=list(robot["joint_names"]))
+        n = robot["n"]
+        # The 400 Hz messages as CDR bytes (rig/cdr.py: no per-message conversion in rclpy).
+        self.enc_counts = cdr.MultiArrayEncoder(n, "int32")
+        self.enc_truth = cdr.JointStateEncoder(robot["joint_names"], (n, n, n))
         self.add_on_set_parameters_callback(self._validate)
         self.add_post_set_parameters_callback(self._apply)
         self.msg_clock = Clock()
@@ -139,20 +144,42 @@ class RobotSimNode(Node):
             self.destroy_subscription(self.sub_command)
         self.sub_command = self.create_subscription(Float64MultiArray, topic, self._on_command, self.qos)
         self._sources_ok = False
+        self._pinned_gid = None
+        self._source_problem = ""
         self._check_sources()
 
-    def _command_publishers(self):
+    def _command_writers(self):
+        """(node, endpoint GID as hex) of every writer on the command topic, sorted."""
         topic = self.sub_command.topic_name
-        return sorted(f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in self.get_publishers_info_by_topic(topic))
+        return sorted((f"{i.node_namespace.rstrip('/')}/{i.node_name}", bytes(i.endpoint_gid).hex())
+                      for i in self.get_publishers_info_by_topic(topic))
+
+    def _command_publishers(self):
+        return [name for name, _ in self._command_writers()]
+
+    def _arm_strict(self):
+        """Strict mode set (again): forget the pinned writer; the next rightful one is pinned."""
+        self._pinned_gid = None
+        self._check_sources()
 
     def _check_sources(self):
-        """Strict mode: the only publisher on the command topic must be the node owning it
-        (``/<ns>/<node>/torque_command`` belongs to ``/<ns>/<node>``). Re-checked at 10 Hz
-        and whenever the number of matched publishers changes."""
+        """Strict mode: the only writer on the command topic must be the node owning it
+        (``/<ns>/<node>/torque_command`` belongs to ``/<ns>/<node>``), and the very writer
+        (GID) seen first since strict mode was set. Re-checked at 10 Hz and whenever the
+        number of matched publishers changes."""
         owner = self.sub_command.topic_name.rsplit("/", 1)[0]
         self._owner = owner
         self._matched = self.sub_command.get_publisher_count()
-        self._sources_ok = self._command_publishers() == [owner]
+        writers = self._command_writers()
+        ok = [name for name, _ in writers] == [owner]
+        problem = "" if ok else ("no writer" if not writers else "not only the owner")
+        if ok and self.strict:
+            gid = writers[0][1]
+            if self._pinned_gid is None:
+                self._pinned_gid = gid
+            elif gid != self._pinned_gid:
+                ok, problem = False, f"the writer of {owner} changed (GID {gid[:16]}… is not the pinned {self._pinned_gid[:16]}…)"
+        self._sources_ok, self._source_problem = ok, problem
 
     def _on_command(self, msg):
         command, reason = check_vector(msg.data, self.robot["n"], self.command_bound)
@@ -196,16 +223,21 @@ class RobotSimNode(Node):
         self._publishers_seen = len(pubs)
         values = {"command_topic": topic, "command_publishers": len(pubs),
                   "command_publisher_nodes": " ".join(pubs), "drive_enabled": self.enabled,
-                  "strict_command_source": self.strict,
+                  "strict_command_source": self.strict, "strict_pinned_gid": self._pinned_gid or "",
                   **self.rejections.values(), **self.watchdog.values()}
         if self.watchdog.tripped:
             extra = f"; {len(pubs)} publishers on {topic}: {' '.join(pubs)}" if len(pubs) > 1 else ""
+            if self.strict and self._source_problem.startswith("the writer"):
+                extra += f"; {self._source_problem}"
             return 2, f"no valid command for {self.watchdog.since} samples: drives disabled (zero torque){extra}", \
                 values
         if len(pubs) > 1 or (self.strict and pubs and pubs != [topic.rsplit("/", 1)[0]]):
             what = "refused (strict)" if self.strict else "accepted"
             return 1, f"{len(pubs)} publishers on the command topic {topic}: {' '.join(pubs)}; commands {what}", \
                 values
+        if self.strict and self._source_problem.startswith("the writer"):
+            return 1, f"{self._source_problem}: commands refused (strict); set strict_command_source again " \
+                      "to accept the new writer", values
         if self.rejections.total:
             return 1, f"{self.rejections.total} malformed commands dropped (last: {self.rejections.last_reason})", \
                 values
@@ -217,12 +249,8 @@ class RobotSimNode(Node):
         if self.mode == "lockstep":
             contract.ns_to_stamp(t_ns, self.msg_clock.clock)
             self.pub_clock.publish(self.msg_clock)
-        t = self.msg_truth
-        contract.ns_to_stamp(t_ns, t.header.stamp)
-        t.position, t.velocity, t.effort = p.q.tolist(), p.qd.tolist(), p.tau_applied.tolist()
-        self.pub_truth.publish(t)
-        self.msg_counts.data = quantize(p.q, self.robot["counts_per_rev"]).tolist()
-        self.pub_counts.publish(self.msg_counts)
+        self.pub_truth.publish(self.enc_truth.encode(t_ns, p.q.tolist(), p.qd.tolist(), p.tau_applied.tolist()))
+        self.pub_counts.publish(self.enc_counts.encode(quantize(p.q, self.robot["counts_per_rev"]).tolist()))
 
     def _lockstep_start(self):
         if self.enabled and self.pub_counts.get_subscription_count() >= 1 + self.observers \
@@ -272,7 +300,7 @@ class RobotSimNode(Node):
                 self.enabled = p.value
             elif p.name == "strict_command_source":
                 self.strict = p.value
-                self._check_sources()
+                self._arm_strict()
 
 
 def main(args=None):

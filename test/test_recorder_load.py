@@ -10,6 +10,7 @@ import pytest
 
 REPO = Path(__file__).resolve().parent.parent
 pytestmark = pytest.mark.timeout(180)
+LOAD = "/bench/load"
 
 
 def test_recorder_loses_nothing_under_5_khz_extra_load(tmp_path):
@@ -19,7 +20,13 @@ def test_recorder_loses_nothing_under_5_khz_extra_load(tmp_path):
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
     r = json.loads(out.read_text())
     assert r["load_published"] > 10000  # 5 kHz over the seconds left after discovery
-    # Nothing is lost on an idle machine; on a shared, loaded one DDS may drop a few (docs/reliability.md).
+    # The recorder loses nothing it received: its callbacks' count equals the bag's, per topic.
+    received = r["bag"]["received_by_recorder"]
+    assert received and received[LOAD] == r["bag"]["topics"][LOAD], (received, r["bag"]["topics"])
+    assert all(r["bag"]["topics"].get(t) == n for t, n in received.items()), (received, r["bag"]["topics"])
+    assert r["bag"]["recorder_lost_of_received"] == 0
+    # Published against received: nothing on an idle machine (600 s: 2,984,701 of 2,984,701,
+    # docs/reliability.md); on a shared, loaded one DDS may drop a few before the recorder.
     assert r["load_lost"] <= 0.05 * r["load_published"] and r["bag"]["load"]["duplicates"] == 0, r["bag"]["load"]
     assert r["bag"]["load"]["reordered"] == 0
     assert r["bag"]["truth"]["missing_k_between_first_and_last"] <= 0.05 * r["bag"]["truth"]["distinct_k"]

@@ -266,3 +266,41 @@ def test_second_command_publisher_is_reported_and_refused_in_strict_mode(graph):
     graph.wait(lambda: probe.diag["robot_sim_node"][2]["command_publishers"] == "1", what="the stray gone")
     graph.wait(lambda: all(np.any(e != 0) and not np.isclose(e[1], 40.0) for e in probe.efforts()[-20:]),
                what="the arm driven by its own controller again")
+
+
+def test_strict_mode_refuses_a_stray_that_takes_the_dead_controllers_name(graph):
+    """The controller dies; a stray node named controller_node publishes on its topic: same
+    name, new DDS writer (GID) — refused until strict mode is set again."""
+    import rclpy
+
+    graph.start_node(contract.PLANT_NODE, "-p", "enabled:=true", "-p", "strict_command_source:=true")
+    graph.start_node(contract.ESTIMATOR_NODE)
+    graph.start_node(contract.CONTROLLER_NODE)
+    graph.rclpy_node()
+    probe = Probe(graph)
+    graph.wait(lambda: len(probe.truth) > 50 and np.any(probe.efforts()[-1] != 0), what="the arm driven")
+    graph.wait(lambda: probe.diag.get("robot_sim_node", (0, "", {}))[2].get("strict_pinned_gid"),
+               what="the controller's writer pinned")
+    pinned = probe.diag["robot_sim_node"][2]["strict_pinned_gid"]
+    _kill(next(c for c in graph.children if c.name == contract.CONTROLLER_NODE))
+    impostor = rclpy.create_node(contract.CONTROLLER_NODE)  # the dead controller's name
+    graph.executor.add_node(impostor)
+    pub = impostor.create_publisher(Float64MultiArray, CMD, contract.rig_qos())
+    timer = impostor.create_timer(0.0025, lambda: pub.publish(Float64MultiArray(data=[0.0, 40.0, 0.0])))
+    try:
+        # (the killed writer stays in the DDS graph until its lease expires: refused meanwhile too)
+        graph.wait(lambda: "changed" in probe.diag["robot_sim_node"][1], timeout_s=90, what="the new writer reported")
+        assert probe.diag["robot_sim_node"][2]["command_publisher_nodes"] == "/" + contract.CONTROLLER_NODE
+        assert probe.diag["robot_sim_node"][2]["strict_pinned_gid"] == pinned
+        k = len(probe.truth)
+        graph.wait(lambda: len(probe.truth) > k + 100, what="samples with the impostor")
+        assert not any(np.isclose(e[1], 40.0) for e in probe.efforts()[k:]), "the impostor drove the arm"
+        assert int(probe.diag["robot_sim_node"][2]["rejected_source"]) > 0
+        # The operator accepts the new writer by setting strict mode again: it is pinned and obeyed.
+        ok, reason = graph.param_client(contract.PLANT_NODE).set("strict_command_source", True)
+        assert ok, reason
+        graph.wait(lambda: any(np.isclose(e[1], 40.0) for e in probe.efforts()[-20:]), what="the new writer accepted")
+    finally:
+        timer.cancel()
+        graph.executor.remove_node(impostor)
+        impostor.destroy_node()
