@@ -32,6 +32,7 @@ from rig import cdr, contract
 from rig.robots import ConfigError, load_robot
 from rig.guard import Rejections, Watchdog, check_vector
 from rig.ros_main import Diagnostics, HoldUntilMatched, declare_lockstep, log_rejection, run_node
+from rig.timing import PeriodMeter
 
 from .settings import GAIN_PARAMETERS, check, describe, regulator
 
@@ -84,10 +85,15 @@ class ControllerNode(Node):
         else:
             self.out_torque, self.out_raw = self.pub_torque, self.pub_raw
             self.create_timer(self.robot["sample_period_s"], self._on_timer)
-        self.diagnostics = Diagnostics(self, f"{contract.CONTROLLER_NODE}: state input", self._report)
+        # Realtime: the period error of the state callback (the law's beat), measured in the node.
+        self.meter = None if self.lockstep else PeriodMeter(self.robot["sample_period_s"], "state callback")
+        self.diagnostics = Diagnostics(self, f"{contract.CONTROLLER_NODE}: state input", self._report,
+                                       meter=self.meter)
         self._publish_status()
 
     def _on_state(self, msg):
+        if self.meter is not None:
+            self.meter.tick()
         n = self.robot["n"]
         q, reason = check_vector(msg.position, n, self.max_q)
         if q is not None:

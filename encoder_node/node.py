@@ -25,6 +25,7 @@ from rig import cdr, contract
 from rig.robots import load_robot
 from rig.guard import Rejections, check_counts
 from rig.ros_main import Diagnostics, HoldUntilMatched, declare_lockstep, log_rejection, run_node
+from rig.timing import PeriodMeter
 
 from .estimator import BackwardDifference
 
@@ -49,11 +50,16 @@ class EncoderNode(Node):
             / (2 * math.pi) if speed > 0 else None
         self.previous, self.missed = None, 0
         self.rejections = Rejections()
-        self.diagnostics = Diagnostics(self, f"{contract.ESTIMATOR_NODE}: counts input", self._report)
+        # Realtime: the period error of the counts callback, measured in the node (rig/timing.py).
+        self.meter = None if self.lockstep else PeriodMeter(robot["sample_period_s"], "counts callback")
+        self.diagnostics = Diagnostics(self, f"{contract.ESTIMATOR_NODE}: counts input", self._report,
+                                       meter=self.meter)
         self.create_subscription(Int32MultiArray, contract.ENCODER_COUNTS, self._on_counts, qos)
         self.enc = cdr.JointStateEncoder(robot["joint_names"], (self.n, self.n, 0))  # rig/cdr.py
 
     def _on_counts(self, msg):
+        if self.meter is not None:
+            self.meter.tick()
         jump = None if self.max_jump is None else self.max_jump * (1 + self.missed)
         counts, reason = check_counts(msg.data, self.n, self.previous, jump)
         if reason:

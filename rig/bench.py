@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import functools
 import json
+import math
 import os
 import platform
 import random
@@ -167,6 +168,17 @@ def _realtime_monitor(children, recorder, robot, values, duration_s, wait_record
         node.create_subscription(JointState, contract.JOINT_STATES, recorder_of("estimate"), qos, raw=True)
         node.create_subscription(Float64MultiArray, contract.DEFAULT_COMMAND_TOPIC, recorder_of("command"), qos,
                                  raw=True)
+        # The nodes' own period meters (rig/timing.py), reported on /diagnostics ~1 Hz.
+        from diagnostic_msgs.msg import DiagnosticArray
+
+        rec["diagnostics"] = []
+
+        def on_diag(msg):
+            for s in msg.status:
+                values = {kv.key: kv.value for kv in s.values}
+                if "period_error_hist" in values:
+                    rec["diagnostics"].append((clock(), s.name.split(":")[0], values))
+        node.create_subscription(DiagnosticArray, contract.DIAGNOSTICS, on_diag, 50)
         try:
             from rclpy.experimental import EventsExecutor
             executor = EventsExecutor()
@@ -199,11 +211,16 @@ def _realtime_monitor(children, recorder, robot, values, duration_s, wait_record
         procs["bench_monitor"] = os.getpid()
         on["recording"] = True
         ticks0 = {name: _proc_cpu_ticks(pid) for name, pid in procs.items()}
+        rec["window_ns"] = [clock(), None]
         w0 = time.monotonic()
         end = w0 + duration_s
         while time.monotonic() < end:
             executor.spin_once(timeout_sec=0.01)
         wall = time.monotonic() - w0
+        rec["window_ns"][1] = clock()
+        end_wait = time.monotonic() + 1.5  # the report that closes the window
+        while time.monotonic() < end_wait:
+            executor.spin_once(timeout_sec=0.05)
         ticks1 = {name: _proc_cpu_ticks(pid) for name, pid in procs.items()}
         on["recording"] = False
         hz = os.sysconf("SC_CLK_TCK")
@@ -242,6 +259,27 @@ def _period_stats(arrivals_ns, T_s) -> dict:
             "mean_period_us": float(dt_us.mean()), "_errors_us": err.tolist()}
 
 
+def _node_side_periods(rec) -> dict:
+    """Per node, the window's period statistics from its own meter (two /diagnostics reports)."""
+    from .timing import window
+
+    t0, t1 = rec.get("window_ns") or (None, None)
+    out = {}
+    for name in sorted({n for _, n, _ in rec.get("diagnostics", [])}):
+        reports = [(a, v) for a, n, v in rec["diagnostics"] if n == name]
+        before = [v for a, v in reports if a <= t0]
+        inside = [v for a, v in reports if t0 < a <= t1]
+        after = [v for a, v in reports if a > t1]
+        first = before[-1] if before else (inside[0] if inside else None)
+        last = after[0] if after else (inside[-1] if inside else None)
+        if first is None or last is None or first is last:
+            continue
+        stats = window(first, last, [v["period_error_max_since_report_us"] for v in inside + after[:1]])
+        stats["beat"] = last.get("beat")
+        out[name] = stats
+    return out
+
+
 def _realtime_figures(rec, robot, values, T) -> dict:
     from controller_node.settings import regulator
     from encoder_node.estimator import BackwardDifference
@@ -252,6 +290,7 @@ def _realtime_figures(rec, robot, values, T) -> dict:
              "controller_node": _period_stats(rec["command"] and [a for a, _ in rec["command"]], T)}
     # The estimator stamps its estimate with its own clock: its period error as the node saw it.
     stamp_stats = _period_stats(rec["estimate_stamp"], T)
+    node_side = _node_side_periods(rec)
     # Replay the truth through the same cores: the command computed from each sample.
     cpr = robot["counts_per_rev"]
     est = BackwardDifference(cpr, T)
@@ -287,11 +326,19 @@ def _realtime_figures(rec, robot, values, T) -> dict:
         else:
             unmatched += 1
     ticks = fresh + stale + unmatched
-    worst = max((s.get("period_error_p99_us") or 0.0) for s in nodes.values())
+    arrival_worst = max((s.get("period_error_p99_us") or 0.0) for s in nodes.values())
+    inside = [s.get("period_error_p99_us_at_most") for s in node_side.values()]
+    worst = None if not inside or any(v is None for v in inside) else max(inside)  # None: ≥ 10 ms
     out = {
         "duration_s": rec["wall_s"],
         "period_error_p99_us": worst,
-        "late_periods": int(sum(s.get("late_periods", 0) for s in nodes.values())),
+        "period_error_p99_note": "worst node, measured inside each node (rig/timing.py: steady clock at the "
+                                 "start of its 400 Hz callback): the upper edge of the histogram bin holding the "
+                                 "99th percentile",
+        "late_periods": int(sum(s.get("late_periods", 0) for s in node_side.values())) if node_side else None,
+        "node_side": node_side,
+        "arrival_period_error_p99_us": arrival_worst,
+        "arrival_late_periods": int(sum(s.get("late_periods", 0) for s in nodes.values())),
         "fresh_fraction": fresh / ticks if ticks else None,
         "stale_fraction": stale / ticks if ticks else None,
         "unmatched_fraction": unmatched / ticks if ticks else None,
@@ -531,15 +578,21 @@ def format_report(r: dict) -> str:
              f"rclpy {m['rclpy_version']}, load {m['load_average']} → {m.get('load_average_end')}"]
     if "realtime" in r:
         rt = r["realtime"]
-        lines.append(f"realtime ({rt['duration_s']:.0f} s): worst p99 period error {_f(rt['period_error_p99_us'])} µs, "
+        lines.append(f"realtime ({rt['duration_s']:.0f} s): worst p99 period error (in the nodes) "
+                     f"≤ {_f(rt['period_error_p99_us'])} µs, "
                      f"late periods {rt['late_periods']}, fresh {_f(rt['fresh_fraction'], '{:.2%}')}, "
                      f"stale {_f(rt['stale_fraction'], '{:.2%}')}, latency p50/p99 "
                      f"{_f(rt['latency_p50_us'])}/{_f(rt['latency_p99_us'])} µs")
         for name, s in rt["per_node"].items():
-            lines.append(f"  {name:16s} period error p50/p99/max {_f(s.get('period_error_p50_us'))}/"
+            ns = rt.get("node_side", {}).get(name, {})
+            lines.append(f"  {name:16s} in the node ({ns.get('beat')}): period error p50/p99 ≤ "
+                         f"{_f(ns.get('period_error_p50_us_at_most'))}/{_f(ns.get('period_error_p99_us_at_most'))} µs, "
+                         f"max {_f(ns.get('period_error_max_us'))} µs, within 250 µs "
+                         f"{_f(ns.get('fraction_within_250_us'), '{:.2%}')}, >2T {ns.get('late_periods')}; "
+                         f"CPU {_f(rt['cpu_percent'].get(name), '{:.1f}')} %, RSS {_f(rt['rss_mb'].get(name), '{:.0f}')} MB")
+            lines.append(f"  {'':16s} on arrival at the monitor: p50/p99/max {_f(s.get('period_error_p50_us'))}/"
                          f"{_f(s.get('period_error_p99_us'))}/{_f(s.get('period_error_max_us'))} µs, "
-                         f">2T {s.get('late_periods')}, CPU {_f(rt['cpu_percent'].get(name), '{:.1f}')} %, "
-                         f"RSS {_f(rt['rss_mb'].get(name), '{:.0f}')} MB")
+                         f">2T {s.get('late_periods')}")
         lines.append(f"  recorder CPU {_f(rt['cpu_percent'].get('recorder'), '{:.1f}')} %, "
                      f"bench monitor CPU {_f(rt['cpu_percent'].get('bench_monitor'), '{:.1f}')} %")
     if "lockstep" in r:

@@ -122,13 +122,14 @@ class Diagnostics:
     with /clock); it touches no rig topic, so lockstep payloads stay the same bytes.
     """
 
-    def __init__(self, node, name: str, report, period_s: float = 1.0):
+    def __init__(self, node, name: str, report, period_s: float = 1.0, meter=None):
+        """``meter``: a rig.timing.PeriodMeter whose values are added to every report."""
         from diagnostic_msgs.msg import DiagnosticArray
         from rclpy.clock import Clock, ClockType
 
         from . import contract
 
-        self.node, self.name, self.report = node, name, report
+        self.node, self.name, self.report, self.meter = node, name, report, meter
         self.pub = node.create_publisher(DiagnosticArray, contract.DIAGNOSTICS, 10)
         self._wall = Clock(clock_type=ClockType.SYSTEM_TIME)
         self.timer = node.create_timer(period_s, self.publish, clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -137,6 +138,8 @@ class Diagnostics:
         from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
         level, message, values = self.report()
+        if self.meter is not None:
+            values = {**values, **self.meter.values()}
         msg = DiagnosticArray()
         msg.header.stamp = self._wall.now().to_msg()
         msg.status = [DiagnosticStatus(

@@ -52,6 +52,7 @@ from rig import cdr, contract
 from rig.robots import load_robot
 from rig.guard import Rejections, Watchdog, check_vector
 from rig.ros_main import Diagnostics, declare_lockstep, log_rejection, run_node
+from rig.timing import PeriodMeter
 
 from . import influences
 from .dynamics import build_model
@@ -126,7 +127,10 @@ class RobotSimNode(Node):
         self.add_on_set_parameters_callback(self._validate)
         self.add_post_set_parameters_callback(self._apply)
         self.msg_clock = Clock()
-        self.diagnostics = Diagnostics(self, f"{contract.PLANT_NODE}: command input", self._report)
+        # Realtime: the timer's own period error, measured in the node (rig/timing.py).
+        self.meter = PeriodMeter(robot["sample_period_s"], "timer") if self.mode == "realtime" else None
+        self.diagnostics = Diagnostics(self, f"{contract.PLANT_NODE}: command input", self._report,
+                                       meter=self.meter)
         self._source_timer = self.create_timer(0.1, lambda: self.strict and self._check_sources(),
                                                clock=RclClock(clock_type=ClockType.STEADY_TIME))
         if self.mode == "realtime":
@@ -206,6 +210,7 @@ class RobotSimNode(Node):
         return self.enabled and (self.max_samples == 0 or self.plant.k < self.max_samples)
 
     def _on_tick(self):
+        self.meter.tick()
         if self.watchdog.tick():
             self.get_logger().error(
                 f"no valid command for {self.watchdog.since} samples: drives disabled (zero torque); "
