@@ -17,6 +17,7 @@ Pure Python (PyYAML, numpy); no ROS import.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -92,8 +93,13 @@ class Experiment:
     parameters: dict = field(default_factory=dict)
 
     def with_controller(self, **changes) -> "Experiment":
-        """A copy with some controller values replaced (validated like the file's)."""
-        out = copy.deepcopy(self)
+        """A copy with some controller values replaced (validated like the file's).
+
+        The controller section is copied; the robot, plant and parameter mappings are
+        shared with this one (read-only by convention: nothing changes them after loading),
+        which keeps a sweep's per-run cost low.
+        """
+        out = dataclasses.replace(self, controller=copy.deepcopy(self.controller))
         out.controller.update(changes)
         _check_controller(out.path, out.controller, out.robot)
         return out

@@ -41,10 +41,18 @@ try:  # pragma: no branch
     def _jit(fn):
         return numba.njit(cache=True, nogil=True)(fn)
 
+    def _jit_noalloc(fn):
+        # No NRT in functions that allocate nothing: numba then emits no reference-count
+        # operations (atomic inc/dec of every array argument around every call), which cost
+        # more than the arithmetic in these small, deeply nested functions.
+        return numba.njit(cache=True, nogil=True, _nrt=False)(fn)
+
     JIT = True
 except ImportError:  # the same source, interpreted
     def _jit(fn):
         return fn
+
+    _jit_noalloc = _jit
 
     JIT = False
 
@@ -77,7 +85,7 @@ _ROWS = 18 + 4  # + rows for the n×n mass matrix (n ≤ 4) … see _M0
 
 # -- dynamics ------------------------------------------------------------------------------
 
-@_jit
+@_jit_noalloc
 def _angles(q2, q3):
     """sin and cos of q2, q3, q2 + q3 and sin(2 q2 + q3) from four libm calls (angle addition)."""
     s2 = math.sin(q2)
@@ -89,7 +97,31 @@ def _angles(q2, q3):
     return s2, c2, s3, c3, s23, c23, s2 * c23 + c2 * s23
 
 
-@_jit
+@_jit_noalloc
+def _buap_terms(c, q2, q3):
+    """The 3-DOF arm's configuration terms (MODEL.md §1) shared by the dynamics below:
+    s2, s3, the inertias m11, m22, m23 (m33 = c[9]), the Coriolis factors h2, h3, β, the
+    gravity torques a·s2 and b·s23."""
+    s2, c2, s3, c3, s23, c23, s223 = _angles(q2, q3)
+    b = c[10]
+    r = c[6] * s2 + c[7] * s23
+    m11 = c[0] + c[1] * s2 * s2 + c[2] * c2 * c2 + c[3] * s23 * s23 + c[4] * c23 * c23 + c[5] * r * r
+    m22 = c[8] + 2.0 * b * c3
+    m23 = c[9] + b * c3
+    h2 = c[11] * s2 * c2 + c[12] * s23 * c23 + b * s223
+    h3 = c[12] * s23 * c23 + b * s2 * c23
+    return s3, m11, m22, m23, h2, h3, b, c[13] * s2, c[14] * s23
+
+
+@_jit_noalloc
+def _sanchez_terms(c, q2):
+    """The 2-DOF robot's terms (MODEL.md §3): s2, B s2 c2, m11, m12 (m22 = c[3])."""
+    s2 = math.sin(q2)
+    c2 = math.cos(q2)
+    return s2, c[1] * s2 * c2, c[0] + c[1] * s2 * s2, c[2] * c2
+
+
+@_jit_noalloc
 def mass_and_bias(kind, c, q, qd, M, bias):
     """M(q) [kg·m²] into ``M`` (n, n) and C(q, q̇) q̇ + g(q) [N·m] into ``bias`` (n,).
 
@@ -98,44 +130,35 @@ def mass_and_bias(kind, c, q, qd, M, bias):
     (C q̇)2 = −B s2 c2 q̇1².
     """
     if kind == BUAP_3DOF:
-        q2 = q[1]
-        q3 = q[2]
         d1 = qd[0]
         d2 = qd[1]
         d3 = qd[2]
-        s2, c2, s3, c3, s23, c23, s223 = _angles(q2, q3)
-        b = c[10]
-        r = c[6] * s2 + c[7] * s23
-        M[0, 0] = c[0] + c[1] * s2 * s2 + c[2] * c2 * c2 + c[3] * s23 * s23 + c[4] * c23 * c23 + c[5] * r * r
+        s3, m11, m22, m23, h2, h3, b, g2, g3 = _buap_terms(c, q[1], q[2])
+        M[0, 0] = m11
         M[0, 1] = 0.0
         M[0, 2] = 0.0
         M[1, 0] = 0.0
         M[2, 0] = 0.0
-        M[1, 1] = c[8] + 2.0 * b * c3
-        M[1, 2] = c[9] + b * c3
-        M[2, 1] = M[1, 2]
+        M[1, 1] = m22
+        M[1, 2] = m23
+        M[2, 1] = m23
         M[2, 2] = c[9]
-        h2 = c[11] * s2 * c2 + c[12] * s23 * c23 + b * s223
-        h3 = c[12] * s23 * c23 + b * s2 * c23
-        g3 = c[14] * s23
         bias[0] = 2.0 * d1 * (h2 * d2 + h3 * d3)
-        bias[1] = -h2 * d1 * d1 - b * s3 * (2.0 * d2 * d3 + d3 * d3) + c[13] * s2 + g3
+        bias[1] = -h2 * d1 * d1 - b * s3 * (2.0 * d2 * d3 + d3 * d3) + g2 + g3
         bias[2] = -h3 * d1 * d1 + b * s3 * d2 * d2 + g3
     else:
-        s2 = math.sin(q[1])
-        c2 = math.cos(q[1])
         d1 = qd[0]
         d2 = qd[1]
-        bsc = c[1] * s2 * c2
-        M[0, 0] = c[0] + c[1] * s2 * s2
-        M[0, 1] = c[2] * c2
-        M[1, 0] = M[0, 1]
+        s2, bsc, m11, m12 = _sanchez_terms(c, q[1])
+        M[0, 0] = m11
+        M[0, 1] = m12
+        M[1, 0] = m12
         M[1, 1] = c[3]
         bias[0] = 2.0 * bsc * d1 * d2 - c[2] * s2 * d2 * d2
         bias[1] = -bsc * d1 * d1 + c[4] * s2
 
 
-@_jit
+@_jit_noalloc
 def forward_dynamics(kind, c, q, qd, u, out):
     """q̈ = M(q)⁻¹ (u − C(q, q̇) q̇ − g(q)) [rad/s²] into ``out`` (n,).
 
@@ -143,36 +166,22 @@ def forward_dynamics(kind, c, q, qd, u, out):
     solve by Cramer's rule for both robots. ``u``: generalised force other than C q̇ + g [N·m].
     """
     if kind == BUAP_3DOF:
-        q2 = q[1]
-        q3 = q[2]
         d1 = qd[0]
         d2 = qd[1]
         d3 = qd[2]
-        s2, c2, s3, c3, s23, c23, s223 = _angles(q2, q3)
-        b = c[10]
-        r = c[6] * s2 + c[7] * s23
-        m11 = c[0] + c[1] * s2 * s2 + c[2] * c2 * c2 + c[3] * s23 * s23 + c[4] * c23 * c23 + c[5] * r * r
-        m22 = c[8] + 2.0 * b * c3
-        m23 = c[9] + b * c3
+        s3, m11, m22, m23, h2, h3, b, g2, g3 = _buap_terms(c, q[1], q[2])
         m33 = c[9]
-        h2 = c[11] * s2 * c2 + c[12] * s23 * c23 + b * s223
-        h3 = c[12] * s23 * c23 + b * s2 * c23
-        g3 = c[14] * s23
         r1 = u[0] - 2.0 * d1 * (h2 * d2 + h3 * d3)
-        r2 = u[1] + h2 * d1 * d1 + b * s3 * (2.0 * d2 * d3 + d3 * d3) - c[13] * s2 - g3
+        r2 = u[1] + h2 * d1 * d1 + b * s3 * (2.0 * d2 * d3 + d3 * d3) - g2 - g3
         r3 = u[2] + h3 * d1 * d1 - b * s3 * d2 * d2 - g3
         det = m22 * m33 - m23 * m23
         out[0] = r1 / m11
         out[1] = (m33 * r2 - m23 * r3) / det
         out[2] = (m22 * r3 - m23 * r2) / det
     else:
-        s2 = math.sin(q[1])
-        c2 = math.cos(q[1])
         d1 = qd[0]
         d2 = qd[1]
-        bsc = c[1] * s2 * c2
-        m11 = c[0] + c[1] * s2 * s2
-        m12 = c[2] * c2
+        s2, bsc, m11, m12 = _sanchez_terms(c, q[1])
         m22 = c[3]
         r1 = u[0] - (2.0 * bsc * d1 * d2 - c[2] * s2 * d2 * d2)
         r2 = u[1] + bsc * d1 * d1 - c[4] * s2
@@ -181,7 +190,7 @@ def forward_dynamics(kind, c, q, qd, u, out):
         out[1] = (m11 * r2 - m12 * r1) / det
 
 
-@_jit
+@_jit_noalloc
 def constrained_dynamics(kind, c, q, qd, u, stuck, out):
     """q̈ with q̈_i = 0 for the ``stuck`` joints, the free ones solving their block of M.
 
@@ -194,40 +203,30 @@ def constrained_dynamics(kind, c, q, qd, u, stuck, out):
             if stuck[0]:
                 out[0] = 0.0
             return
-        q2 = q[1]
-        q3 = q[2]
         d1 = qd[0]
         d2 = qd[1]
         d3 = qd[2]
-        s2, c2, s3, c3, s23, c23, s223 = _angles(q2, q3)
-        b = c[10]
-        h2 = c[11] * s2 * c2 + c[12] * s23 * c23 + b * s223
-        h3 = c[12] * s23 * c23 + b * s2 * c23
-        g3 = c[14] * s23
+        s3, m11, m22, m23, h2, h3, b, g2, g3 = _buap_terms(c, q[1], q[2])
         out[0] = 0.0
         out[1] = 0.0
         out[2] = 0.0
         if not stuck[0]:
-            r = c[6] * s2 + c[7] * s23
-            m11 = c[0] + c[1] * s2 * s2 + c[2] * c2 * c2 + c[3] * s23 * s23 + c[4] * c23 * c23 + c[5] * r * r
             out[0] = (u[0] - 2.0 * d1 * (h2 * d2 + h3 * d3)) / m11
         if not stuck[1]:
-            out[1] = (u[1] + h2 * d1 * d1 + b * s3 * (2.0 * d2 * d3 + d3 * d3) - c[13] * s2 - g3) / (c[8] + 2.0 * b * c3)
+            out[1] = (u[1] + h2 * d1 * d1 + b * s3 * (2.0 * d2 * d3 + d3 * d3) - g2 - g3) / m22
         if not stuck[2]:
             out[2] = (u[2] + h3 * d1 * d1 - b * s3 * d2 * d2 - g3) / c[9]
     else:
         if not (stuck[0] or stuck[1]):
             forward_dynamics(kind, c, q, qd, u, out)
             return
-        s2 = math.sin(q[1])
-        c2 = math.cos(q[1])
         d1 = qd[0]
         d2 = qd[1]
-        bsc = c[1] * s2 * c2
+        s2, bsc, m11, m12 = _sanchez_terms(c, q[1])
         out[0] = 0.0
         out[1] = 0.0
         if not stuck[0]:
-            out[0] = (u[0] - (2.0 * bsc * d1 * d2 - c[2] * s2 * d2 * d2)) / (c[0] + c[1] * s2 * s2)
+            out[0] = (u[0] - (2.0 * bsc * d1 * d2 - c[2] * s2 * d2 * d2)) / m11
         if not stuck[1]:
             out[1] = (u[1] + bsc * d1 * d1 - c[4] * s2) / c[3]
 
@@ -239,7 +238,7 @@ def solve_free(M, rhs, stuck, out):
     _solve_free(M, rhs, stuck, out, np.empty((n, n + 1)), np.empty(n, dtype=np.int64))
 
 
-@_jit
+@_jit_noalloc
 def _solve_free(M, rhs, stuck, out, A, free):
     """``out`` = a with a_i = 0 where stuck and M_ff a_f = rhs_f on the free joints.
 
@@ -291,7 +290,7 @@ def _solve_free(M, rhs, stuck, out, A, free):
 EXP_UNDERFLOW = 746.0
 
 
-@_jit
+@_jit_noalloc
 def _sliding_friction(fr, i, v, d):
     """Fv v + d (Fc + (Fs − Fc) exp(−(v/vs)²)) of joint i moving in direction d ≠ 0 [N·m].
 
@@ -306,7 +305,7 @@ def _sliding_friction(fr, i, v, d):
     return fr[0, i] * v + d * (fr[1, i] + stribeck)
 
 
-@_jit
+@_jit_noalloc
 def _mode(kind, c, fr, q, qd, tau, stuck, direction, work, A, free):
     """Stuck set and frozen directions of motion at the start of a (sub)step.
 
@@ -370,7 +369,7 @@ def _mode(kind, c, fr, q, qd, tau, stuck, direction, work, A, free):
                 any_stuck = True
 
 
-@_jit
+@_jit_noalloc
 def _accel(kind, c, fr, q, qd, tau, stuck, direction, u, out):
     """q̈ [rad/s²] into ``out`` for a frozen mode (stuck set, directions of motion)."""
     n = q.shape[0]
@@ -386,7 +385,7 @@ def _accel(kind, c, fr, q, qd, tau, stuck, direction, u, out):
         forward_dynamics(kind, c, q, qd, u, out)
 
 
-@_jit
+@_jit_noalloc
 def _rk4(kind, c, fr, q0, v0, tau, h, stuck, direction, q1, qd1, work):
     """One RK4 step of size h [s] in a frozen mode: (q0, v0) → (q1, qd1); stuck joints keep q̇ = 0."""
     n = q0.shape[0]
@@ -419,7 +418,7 @@ def _rk4(kind, c, fr, q0, v0, tau, h, stuck, direction, q1, qd1, work):
         qd1[i] = 0.0 if stuck[i] else v0[i] + h6 * (a1[i] + 2.0 * a2[i] + 2.0 * a3[i] + a4[i])
 
 
-@_jit
+@_jit_noalloc
 def _locate_crossing(kind, c, fr, q, qd, tau, h, stuck, direction, j, qd_j_end, t_guess, q1, qd1, work):
     """Step length s ∈ (0, h) to where joint j's velocity reaches 0 (state there in q1, qd1).
 
@@ -452,7 +451,7 @@ def _locate_crossing(kind, c, fr, q, qd, tau, h, stuck, direction, j, qd_j_end, 
     return t
 
 
-@_jit
+@_jit_noalloc
 def _project(kind, c, q, qd, constrained, work, A, free):
     """M-orthogonal projection of q̇ onto {q̇_i = 0 for i in constrained}, in place.
 
@@ -477,7 +476,7 @@ def _project(kind, c, q, qd, constrained, work, A, free):
         qd[i] = 0.0 if constrained[i] else qd[i] + dv[i]
 
 
-@_jit
+@_jit_noalloc
 def _substep(kind, c, fr, q, qd, tau, h, work, stuck, direction, crossed, constrained, A, free):
     """Advance (q, qd) in place by h [s], splitting at velocity zero crossings (plant.py)."""
     n = q.shape[0]
@@ -554,7 +553,7 @@ def plant_step(kind, c, fr, limit, dt, substeps, q, qd, tau_cmd, tau_applied):
                 np.empty((n, n + 1)), np.empty(n, dtype=np.int64))
 
 
-@_jit
+@_jit_noalloc
 def _clamp(tau_cmd, limit, tau_applied):
     """The amplifiers: τ = clip(τ_cmd, −limit, limit) into ``tau_applied`` (NaN stays NaN)."""
     for i in range(tau_cmd.shape[0]):
@@ -566,7 +565,7 @@ def _clamp(tau_cmd, limit, tau_applied):
         tau_applied[i] = t
 
 
-@_jit
+@_jit_noalloc
 def _plant_step(kind, c, fr, dt, substeps, q, qd, tau, work, flags, A, free):
     """plant_step after the clamp, on caller-owned scratch: ``work`` (_ROWS, n), ``flags`` (3, n)
     bool, ``A`` (n, n + 1), ``free`` (n,) int64."""
@@ -577,7 +576,7 @@ def _plant_step(kind, c, fr, dt, substeps, q, qd, tau, work, flags, A, free):
 
 # -- encoder board and estimator ------------------------------------------------------------
 
-@_jit
+@_jit_noalloc
 def quantize(q, cpr, counts):
     """counts_i = wrap_int32(floor(q_i · cpr_i / 2π)) into ``counts`` (int64, n).
 
@@ -588,7 +587,7 @@ def quantize(q, cpr, counts):
         counts[i] = (raw + _INT32_HALF) % _INT32_SPAN - _INT32_HALF
 
 
-@_jit
+@_jit_noalloc
 def estimate(counts, last, unwrapped, first, rad_per_count, period_s, q_out, v_out):
     """One backward-difference sample: counts (int64, n) → q [rad], v [rad/s] (MODEL.md §1).
 
@@ -610,7 +609,7 @@ def estimate(counts, last, unwrapped, first, rad_per_count, period_s, q_out, v_o
 
 # -- regulators -----------------------------------------------------------------------------
 
-@_jit
+@_jit_noalloc
 def he_f(x):
     """f(x) = sinh x (1 − e^{−cosh x}) / (cosh x + e^{−cosh x}) of one float; ±1 beyond |x| > 20."""
     if abs(x) > F_SAT:
@@ -620,14 +619,14 @@ def he_f(x):
     return math.sinh(x) * (1.0 - e) / (ch + e)
 
 
-@_jit
+@_jit_noalloc
 def psi(x):
     """ψ(x) = tanh(x) √(2 − sech² x) of one float."""
     sech = 1.0 / math.cosh(min(max(x, -F_SAT), F_SAT))
     return math.tanh(x) * math.sqrt(2.0 - sech * sech)
 
 
-@_jit
+@_jit_noalloc
 def regulate(law, lam, K, target, limit, gkind, gcoef, q, qd, tau_out, raw_out):
     """τ_raw and τ = clip(τ_raw, −limit, limit) [N·m] of one law (controller_node.laws).
 
@@ -687,6 +686,19 @@ def run_loop(kind, c, fr, drive_limit, dt, substeps, q0, cpr, rad_per_count,
     flags = np.zeros((3, n), dtype=np.bool_)
     A = np.empty((n, n + 1))
     free = np.empty(n, dtype=np.int64)
+    _samples(kind, c, fr, drive_limit, dt, substeps, cpr, rad_per_count, law, lam, K, target, ctl_limit,
+             gkind, gcoef, noise, n_samples, q_log, qd_log, counts_log, q_est_log, qd_est_log, tau_log,
+             raw_log, applied_log, q, qd, last, unwrapped, counts, q_est, v_est, tau, raw, cmd, applied,
+             work, flags, A, free)
+
+
+@_jit_noalloc
+def _samples(kind, c, fr, drive_limit, dt, substeps, cpr, rad_per_count, law, lam, K, target, ctl_limit,
+             gkind, gcoef, noise, n_samples, q_log, qd_log, counts_log, q_est_log, qd_est_log, tau_log,
+             raw_log, applied_log, q, qd, last, unwrapped, counts, q_est, v_est, tau, raw, cmd, applied,
+             work, flags, A, free):
+    """run_loop's samples on its preallocated state and scratch (no NRT inside the loop)."""
+    n = q.shape[0]
     noisy = noise.shape[0] > 0
     for k in range(n_samples):
         for i in range(n):
