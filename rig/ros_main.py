@@ -40,6 +40,13 @@ def run_nodes(nodes_factory, args=None) -> int:
         except (ConfigError, ValueError) as exc:
             print(f"error: {exc}", file=sys.stderr)
             return 2
+        except Exception:
+            # SIGINT/SIGTERM while the node was still being built (e.g. while the kernel
+            # compiles on a first start from a fresh install): rclpy has shut the context
+            # down, so the constructor's next rcl call failed. That is a clean stop.
+            if not rclpy.ok():
+                return 0
+            raise
         try:
             from rclpy.experimental import EventsExecutor
             executor = EventsExecutor()
