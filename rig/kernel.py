@@ -10,6 +10,9 @@ source runs interpreted — slowly, but to the same numbers (``test/test_kernel.
 both and compares them bit for bit). No ``fastmath``: every operation is IEEE-754 double
 in the order written, the elementary functions (sin, cos, exp, cosh, …) are libm's, so a
 plant node, a controller node and a batch run produce the same floating-point numbers.
+Functions that allocate nothing are compiled with numba's reference counting (NRT) off
+(``_jit_noalloc``); only the entry points that allocate scratch (``plant_step``,
+``solve_free``, ``run_loop``) keep it.
 
 The equations are those of :mod:`robot_sim_node.dynamics` (closed forms, MODEL.md §1 and
 §3; the readable matrix forms there are checked against Pinocchio and against these),

@@ -11,9 +11,10 @@ Stick–slip (Karnopp-style, energy-safe):
   Otherwise it breaks away in the direction of τ_hold.
 * Within a substep, the sliding joints' direction of motion is frozen (no Coulomb
   chatter inside RK4). When a sliding joint's velocity reaches zero inside a substep,
-  the substep is split at the (linearly interpolated) crossing and the joint's
-  velocity is set to zero by the M-orthogonal projection onto {q̇_i = 0}: a perfectly
-  plastic impulse, which never adds kinetic energy.
+  the substep is split at the crossing (located by regula falsi on the RK4 step,
+  started from the linear guess) and the joint's velocity is set to zero by the
+  M-orthogonal projection onto {q̇_i = 0}: a perfectly plastic impulse, which never
+  adds kinetic energy.
 
 The integrator itself is :func:`rig.kernel.plant_step` (compiled with numba
 when available), which the batch engine's loop calls too. Pure numpy, no ROS.
