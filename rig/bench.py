@@ -270,11 +270,12 @@ def _node_side_periods(rec) -> dict:
         before = [v for a, v in reports if a <= t0]
         inside = [v for a, v in reports if t0 < a <= t1]
         after = [v for a, v in reports if a > t1]
-        first = before[-1] if before else (inside[0] if inside else None)
-        last = after[0] if after else (inside[-1] if inside else None)
-        if first is None or last is None or first is last:
+        seq = before[-1:] + inside + after[:1]
+        if len(seq) < 2:
             continue
-        stats = window(first, last, [v["period_error_max_since_report_us"] for v in inside + after[:1]])
+        first, last = seq[0], seq[-1]
+        # maxima of the reports after `first` only: each covers the time since the one before
+        stats = window(first, last, [v["period_error_max_since_report_us"] for v in seq[1:]])
         stats["beat"] = last.get("beat")
         out[name] = stats
     return out

@@ -586,7 +586,11 @@ def quantize(q, cpr, counts):
     q [rad] (n,), cpr float64 (n,): the counter board's reading of the true angles.
     """
     for i in range(q.shape[0]):
-        raw = np.int64(math.floor(q[i] * cpr[i] / TWO_PI))
+        x = q[i] * cpr[i] / TWO_PI
+        if not abs(x) < 9.2e18:  # NaN, ±inf or beyond int64: reads 0 (the state itself is non-finite/diverged)
+            counts[i] = 0
+            continue
+        raw = np.int64(math.floor(x))
         counts[i] = (raw + _INT32_HALF) % _INT32_SPAN - _INT32_HALF
 
 

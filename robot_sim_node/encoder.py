@@ -39,8 +39,11 @@ def quantize(q_rad, counts_per_rev):
     Returns
     -------
     ndarray of int64, shape (n,)
-        The counter readings, each in the int32 range.
+        The counter readings, each in the int32 range (0 for a NaN, infinite or
+        out-of-range angle).
     """
     cpr = np.asarray(counts_per_rev, dtype=np.float64)
-    raw = np.floor(np.asarray(q_rad, dtype=np.float64) * cpr / (2.0 * np.pi)).astype(np.int64)
-    return wrap_int32(raw)
+    x = np.asarray(q_rad, dtype=np.float64) * cpr / (2.0 * np.pi)
+    # NaN, ±inf or beyond int64 (a diverged state) reads 0, as in rig.kernel.quantize
+    x = np.where(np.abs(x) < 9.2e18, x, 0.0)
+    return wrap_int32(np.floor(x).astype(np.int64))

@@ -175,7 +175,8 @@ class RobotSimNode(Node):
         self._owner = owner
         self._matched = self.sub_command.get_publisher_count()
         writers = self._command_writers()
-        ok = [name for name, _ in writers] == [owner]
+        # the graph must show every matched writer (right after a match it may not yet)
+        ok = [name for name, _ in writers] == [owner] and self._matched == len(writers)
         problem = "" if ok else ("no writer" if not writers else "not only the owner")
         if ok and self.strict:
             gid = writers[0][1]

@@ -10,6 +10,7 @@ are all taken.
 from __future__ import annotations
 
 import json
+import math
 import os
 import subprocess
 import sys
@@ -102,3 +103,17 @@ def test_quantize_kernel_equals_numpy_form():
             got = np.empty(3, dtype=np.int64)
             kernel.quantize(q, cpr.astype(np.float64), got)
             assert np.array_equal(got, quantize(q, cpr))
+
+
+def test_quantize_of_non_finite_or_huge_angles_is_zero_in_both_modes():
+    """A diverged state (NaN, ±inf, beyond int64) reads count 0, compiled and interpreted alike."""
+    from robot_sim_node.encoder import quantize
+
+    q = np.array([math.nan, math.inf, -1e20])
+    cpr = np.array([2_621_440.0, 4_096_000.0, 4_096_000.0])
+    fns = [kernel.quantize] + ([kernel.quantize.py_func] if kernel.JIT else [])
+    for fn in fns:
+        got = np.full(3, 7, dtype=np.int64)
+        fn(q, cpr, got)
+        assert list(got) == [0, 0, 0]
+    assert list(quantize(q, cpr.astype(np.int64))) == [0, 0, 0]
