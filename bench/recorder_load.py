@@ -79,13 +79,13 @@ def analyse_bag(bag_dir: Path, period_ns: int) -> dict:
 
     from rig.bag import Bag
 
-    from rig.recorder import RECEIVED_KEY
+    from rig.recorder import received_counts
 
     bag = Bag(bag_dir)
     out = {"topics": {name: info.count for name, info in bag.topics.items()}}
     # What the recorder's callbacks received (its own count, in metadata.yaml) against what
     # the bag holds: the recorder's own losses, apart from what DDS never delivered.
-    received = json.loads(((bag.metadata or {}).get("custom_data") or {}).get(RECEIVED_KEY, "null") or "null")
+    received = received_counts(bag)
     out["received_by_recorder"] = received
     out["recorder_lost_of_received"] = None if received is None else int(sum(
         max(0, n - out["topics"].get(t, 0)) for t, n in received.items()))

@@ -17,16 +17,16 @@ law            τ_raw                                                    paper
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
-LAWS = ("pd", "pd_nocomp", "he1", "he2", "he3", "psi")
-HE_LAMBDA_PER_DEG = {"he1": 1.0, "he2": 2.0, "he3": 3.0}
-_DEG = 180.0 / math.pi
+from rig import kernel
 
+LAWS = tuple(kernel.LAW_IDS)
+#: λ [1/deg] of each HE law (rig.kernel.LAW_IDS holds it).
+HE_LAMBDA_PER_DEG = {law: lam for law, (law_id, lam) in kernel.LAW_IDS.items() if law_id == 2}
+_DEG = kernel.DEG_PER_RAD
 #: Beyond this |x|, f(x) = ±1 and ψ(x) = ±√2 to double precision.
-_F_SAT = 20.0
+_F_SAT = kernel.F_SAT
 
 
 def he_f(x):
@@ -148,15 +148,13 @@ class Regulator:
         self.torque_limit_nm = np.asarray(torque_limit_nm, dtype=float)
         self.gravity = gravity
         # The kernel's form of the law (rig.kernel.regulate).
-        from rig import kernel
-
         self._law_id, self._lam = kernel.LAW_IDS[law]
         group_keys = GAIN_KEYS[law][1]
         n = len(self.target_rad)
         self._K = np.zeros((3, n))
         for row, key in enumerate(group_keys):
             self._K[row] = self.gains[key]
-        self._gkind, self._gcoef = gravity_kernel_form(gravity, n)
+        self._gkind, self._gcoef = gravity_kernel_form(gravity)
         self._regulate = kernel.regulate
 
     def warm(self) -> None:
@@ -178,7 +176,7 @@ class Regulator:
         return tau, raw
 
 
-def gravity_kernel_form(gravity, n):
+def gravity_kernel_form(gravity):
     """(kind, coefficients) of a nominal-gravity callable made by :func:`gravity.nominal_gravity`."""
     kind = getattr(gravity, "kernel_kind", None)
     if kind is None:

@@ -60,7 +60,7 @@ class EncoderNode(Node):
     def _on_counts(self, msg):
         if self.meter is not None:
             self.meter.tick()
-        jump = None if self.max_jump is None else self.max_jump * (1 + self.missed)
+        jump = self.max_jump if self.max_jump is None or not self.missed else self.max_jump * (1 + self.missed)
         counts, reason = check_counts(msg.data, self.n, self.previous, jump)
         if reason:
             self.missed += 1
@@ -68,7 +68,7 @@ class EncoderNode(Node):
             return
         self.rejections.accept()
         self.previous, self.missed = counts, 0
-        q, v = self.estimator.update(msg.data)
+        q, v = self.estimator.update(counts)
         if self.lockstep:
             t_ns = round(self.k * self.estimator.period_s * 1e9)
         else:

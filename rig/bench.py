@@ -28,10 +28,8 @@ from __future__ import annotations
 
 import functools
 import json
-import math
 import os
 import platform
-import random
 import subprocess
 import sys
 import tempfile
@@ -55,7 +53,7 @@ def register(sub) -> None:
     p.add_argument("--sweep-runs", type=int, default=None, help="runs actually timed in the sweep section")
     p.add_argument("--out", type=Path, help="also write the JSON object (with the raw period errors) here")
     p.add_argument("--plots", type=Path, help="write the period-error distribution plot into this folder")
-    p.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: a random one in 150-230)")
+    p.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: a free one, as rig run picks)")
     p.set_defaults(func=cmd_bench)
 
 
@@ -534,7 +532,9 @@ def _strip(obj):
 
 def cmd_bench(args) -> int:
     sections = args.only or ["realtime", "lockstep", "batch"]
-    domain_id = args.domain_id if args.domain_id is not None else random.randint(150, 230)
+    from .processes import pick_domain_id
+
+    domain_id = args.domain_id if args.domain_id is not None else pick_domain_id()
     t0 = time.perf_counter()
     result = {"command": "rig bench" + (" --quick" if args.quick else ""), "quick": args.quick,
               "machine": machine(), "started_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}

@@ -659,7 +659,6 @@ def regulate(law, lam, K, target, limit, gkind, gcoef, q, qd, tau_out, raw_out):
             raw_out[2] = raw_out[2] + gb
         else:
             raw_out[1] = raw_out[1] + gcoef[0] * math.sin(q[1])
-        raw_out[0] = raw_out[0] + 0.0
     for i in range(n):
         tau_out[i] = min(max(raw_out[i], -limit[i]), limit[i])
 

@@ -11,7 +11,6 @@ With one seed, both give the same numbers bit for bit (the influences are drawn 
 from __future__ import annotations
 
 import argparse
-import random
 import tempfile
 from pathlib import Path
 
@@ -26,7 +25,7 @@ def run_experiment(config, law=None, target_deg=None, duration_s: float = 5.0, s
     """Run one experiment through the lockstep graph; see :func:`rig.batch.run_experiment`.
 
     ``composed``: the three nodes in one process (default) or in three. ``domain_id``:
-    default a random one in 1–100, so that concurrent runs rarely meet.
+    default a free one of its own (rig.processes.pick_domain_id), as ``rig run`` picks.
     ``keep_bag``: a folder to keep the bag in (default: a temporary one, removed).
     """
     import time
@@ -59,7 +58,9 @@ def run_experiment(config, law=None, target_deg=None, duration_s: float = 5.0, s
         cfg = tmp / "experiment.yaml"
         cfg.write_text(yaml.safe_dump({"/**": {"ros__parameters": {"robot": robot_ref}}}))
         bag_dir = Path(keep_bag) if keep_bag else tmp / "bag"
-        args = argparse.Namespace(log_dir=tmp / "logs", domain_id=domain_id or random.randint(1, 100),
+        from .processes import pick_domain_id
+
+        args = argparse.Namespace(log_dir=tmp / "logs", domain_id=pick_domain_id() if domain_id is None else domain_id,
                                   duration=N * T, mode="lockstep", rate_factor=0.0, composed=composed)
         t0 = time.perf_counter()
         summary = run_graph(args, cfg, robot, values, bag_dir, extra)

@@ -44,6 +44,13 @@ from . import contract
 NODE_NAME = "rig_recorder"
 #: metadata.yaml custom_data key: JSON {topic: messages the recorder's callbacks received}.
 RECEIVED_KEY = "dd_rig.recorder_received"
+
+
+def received_counts(bag) -> dict | None:
+    """{topic: messages received} that the recorder stored in a bag's metadata (rig.bag.Bag),
+    or None for a bag written without it."""
+    text = ((bag.metadata or {}).get("custom_data") or {}).get(RECEIVED_KEY)
+    return json.loads(text) if text else None
 #: Depth of the recorder's subscription queues (it must not drop a burst).
 RECORD_DEPTH = 1000
 EXTRA_TYPES = {

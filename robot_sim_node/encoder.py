@@ -1,12 +1,15 @@
 """Incremental encoders as the rig's counter board reads them. Pure numpy.
 
 counts = floor(q · cpr / 2π), held in a 32-bit signed counter that wraps
-(…, 2³¹ − 1, −2³¹, …) as the board's does.
+(…, 2³¹ − 1, −2³¹, …) as the board's does. The arithmetic is
+:func:`rig.kernel.quantize`, which the batch engine's loop runs too.
 """
 
 from __future__ import annotations
 
 import numpy as np
+
+from rig import kernel
 
 INT32_SPAN = 1 << 32
 INT32_MIN = -(1 << 31)
@@ -42,8 +45,8 @@ def quantize(q_rad, counts_per_rev):
         The counter readings, each in the int32 range (0 for a NaN, infinite or
         out-of-range angle).
     """
-    cpr = np.asarray(counts_per_rev, dtype=np.float64)
-    x = np.asarray(q_rad, dtype=np.float64) * cpr / (2.0 * np.pi)
-    # NaN, ±inf or beyond int64 (a diverged state) reads 0, as in rig.kernel.quantize
-    x = np.where(np.abs(x) < 9.2e18, x, 0.0)
-    return wrap_int32(np.floor(x).astype(np.int64))
+    q = np.ascontiguousarray(q_rad, dtype=np.float64)
+    counts = np.empty(q.shape, dtype=np.int64)
+    kernel.quantize(q.reshape(-1), np.ascontiguousarray(np.broadcast_to(
+        np.asarray(counts_per_rev, dtype=np.float64), q.shape)).reshape(-1), counts.reshape(-1))
+    return counts

@@ -18,6 +18,7 @@ Pure numpy.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -55,8 +56,9 @@ class Draws:
     noise_sd_nm: np.ndarray
     noise_rng: np.random.Generator
 
-    @property
+    @functools.cached_property
     def noisy(self) -> bool:
+        """Whether any joint has drive noise (fixed by the draw; read every sample)."""
         return bool(np.any(self.noise_sd_nm > 0))
 
     def friction(self, base: Friction) -> Friction:

@@ -237,7 +237,7 @@ class RobotSimNode(Node):
                 extra += f"; {self._source_problem}"
             return 2, f"no valid command for {self.watchdog.since} samples: drives disabled (zero torque){extra}", \
                 values
-        if len(pubs) > 1 or (self.strict and pubs and pubs != [topic.rsplit("/", 1)[0]]):
+        if len(pubs) > 1 or (self.strict and pubs and pubs != [self._owner]):
             what = "refused (strict)" if self.strict else "accepted"
             return 1, f"{len(pubs)} publishers on the command topic {topic}: {' '.join(pubs)}; commands {what}", \
                 values

@@ -27,11 +27,6 @@ import numpy as np
 from rig import kernel
 from .friction import Friction
 
-MAX_SPLITS = kernel.MAX_SPLITS
-CROSSING_ITERATIONS = kernel.CROSSING_ITERATIONS
-CROSSING_TOLERANCE = kernel.CROSSING_TOLERANCE
-
-
 class Plant:
     """State and integrator of one arm.
 
@@ -78,19 +73,20 @@ class Plant:
 
     def warm(self) -> None:
         """Load the compiled kernel now (one step of a copy), not at the first sample of a run."""
-        q, qd, tau = self.q.copy(), self.qd.copy(), np.empty(self.model.n)
-        kernel.plant_step(self.model.kind, self.model.kernel_constants(), self.friction_rows,
-                          self.torque_limit_nm, self.dt_s, self.substeps, q, qd, np.zeros(self.model.n), tau)
+        self._advance(np.zeros(self.model.n))
 
     def step(self, tau_cmd_nm) -> None:
         """Advance one sample period under the (clamped) command held constant."""
-        q, qd = self.q.copy(), self.qd.copy()
-        tau = np.empty(self.model.n)
+        self.q, self.qd, self.tau_applied = self._advance(tau_cmd_nm)
+        self.k += 1
+
+    def _advance(self, tau_cmd_nm):
+        """(q, q̇, τ applied) one period after the current state; the state is left as it is."""
+        q, qd, tau = self.q.copy(), self.qd.copy(), np.empty(self.model.n)
         kernel.plant_step(self.model.kind, self.model.kernel_constants(), self.friction_rows,
                           self.torque_limit_nm, self.dt_s, self.substeps, q, qd,
                           np.ascontiguousarray(tau_cmd_nm, dtype=np.float64), tau)
-        self.q, self.qd, self.tau_applied = q, qd, tau
-        self.k += 1
+        return q, qd, tau
 
 
 def friction_rows(friction: Friction):
