@@ -2,7 +2,7 @@
 
 from glob import glob
 
-from setuptools import setup
+from setuptools import find_packages, setup
 
 PACKAGE = "dd_rig"
 NODES = ["robot_sim_node", "encoder_node", "controller_node"]
@@ -10,7 +10,7 @@ NODES = ["robot_sim_node", "encoder_node", "controller_node"]
 setup(
     name=PACKAGE,
     version="0.1.0",
-    packages=["rig", *NODES],
+    packages=find_packages(include=["rig", "rig.*", *NODES]),
     package_data={"rig": ["data/*.yaml"]},  # papers.yaml, for rig reproduce/calibrate off the source tree
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),

@@ -25,8 +25,8 @@ COUNTED = ("forward_dynamics", "constrained_dynamics", "mass_and_bias", "_solve_
 
 
 def count() -> dict:
-    from rig import kernel
-    from rig.batch import run_experiment
+    from rig.base import kernel
+    from rig.engines.batch import run_experiment
 
     assert not kernel.JIT
     calls = collections.Counter()
@@ -45,9 +45,9 @@ def timings() -> dict:
     import numba
     import numpy as np
 
-    from rig import kernel
-    from rig.batch import run_experiment
-    from rig.robots import load_robot
+    from rig.base import kernel
+    from rig.engines.batch import run_experiment
+    from rig.base.robots import load_robot
     from robot_sim_node.dynamics import build_model
 
     c = build_model(load_robot("buap_3dof")).kernel_constants()

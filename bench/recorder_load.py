@@ -2,7 +2,7 @@
 
     .venv/bin/python bench/recorder_load.py --duration 600 --json bench_load.json
 
-Starts, on a domain of its own (rig.processes.pick_domain_id), the plant (enabled),
+Starts, on a domain of its own (rig.base.processes.pick_domain_id), the plant (enabled),
 estimator and controller, a recorder of every topic (``--all``), and a publisher of
 std_msgs/UInt64 on /bench/load carrying its sequence number, at ``--rate`` Hz (bursts
 every 10 ms, since a Python timer cannot fire every 0.2 ms). Every ``--every`` seconds it
@@ -35,8 +35,8 @@ REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
 from rig import contract  # noqa: E402
-from rig.processes import executable, pick_domain_id, ros_env, rss_kb, start, stop  # noqa: E402
-from rig.robots import config_dir  # noqa: E402
+from rig.base.processes import executable, pick_domain_id, ros_env, rss_kb, start, stop  # noqa: E402
+from rig.base.robots import config_dir  # noqa: E402
 
 LOAD_TOPIC = "/bench/load"
 
@@ -77,9 +77,9 @@ node.destroy_node(); rclpy.try_shutdown()
 def analyse_bag(bag_dir: Path, period_ns: int) -> dict:
     import numpy as np
 
-    from rig.bag import Bag
+    from rig.bags.bag import Bag
 
-    from rig.recorder import received_counts
+    from rig.bags.recorder import received_counts
 
     bag = Bag(bag_dir)
     out = {"topics": {name: info.count for name, info in bag.topics.items()}}
@@ -115,7 +115,7 @@ def main(argv=None) -> int:
     ap.add_argument("--keep", type=Path, help="keep the bag here (default: a temp folder, deleted)")
     args = ap.parse_args(argv)
 
-    from rig.recorder import start_recorder_process, stop_recorder_process, wait_recorder_ready
+    from rig.bags.recorder import start_recorder_process, stop_recorder_process, wait_recorder_ready
 
     domain = pick_domain_id()
     env = ros_env(domain)

@@ -27,7 +27,7 @@ REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
 from rig import contract  # noqa: E402
-from rig.processes import apply_ros_env, pick_domain_id, rss_kb  # noqa: E402
+from rig.base.processes import apply_ros_env, pick_domain_id, rss_kb  # noqa: E402
 
 NAMES = ("robot_sim_node", "encoder_node", "controller_node")
 
@@ -48,7 +48,7 @@ def processes(domain: int) -> dict:
         for name in NAMES:
             if any(Path(a).name == name for a in cmd[:2]):
                 found[name] = int(d.name)
-        if "rig.recorder" in cmd:
+        if "rig.bags.recorder" in cmd:
             found["recorder"] = int(d.name)
     return found
 

@@ -39,8 +39,8 @@ def nominal_gravity(model: str, coeffs_nm):
     def g(q):
         return fn(q, c)
 
-    # How the compiled regulator (rig.kernel.regulate) evaluates the same ĝ.
-    from rig.kernel import MODEL_KINDS
+    # How the compiled regulator (rig.base.kernel.regulate) evaluates the same ĝ.
+    from rig.base.kernel import MODEL_KINDS
 
     g.kernel_kind = MODEL_KINDS[model]
     g.kernel_coefficients = c

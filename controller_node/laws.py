@@ -19,10 +19,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from rig import kernel
+from rig.base import kernel
 
 LAWS = tuple(kernel.LAW_IDS)
-#: λ [1/deg] of each HE law (rig.kernel.LAW_IDS holds it).
+#: λ [1/deg] of each HE law (rig.base.kernel.LAW_IDS holds it).
 HE_LAMBDA_PER_DEG = {law: lam for law, (law_id, lam) in kernel.LAW_IDS.items() if law_id == 2}
 _DEG = kernel.DEG_PER_RAD
 #: Beyond this |x|, f(x) = ±1 and ψ(x) = ±√2 to double precision.
@@ -147,7 +147,7 @@ class Regulator:
         self.target_rad = np.asarray(target_rad, dtype=float)
         self.torque_limit_nm = np.asarray(torque_limit_nm, dtype=float)
         self.gravity = gravity
-        # The kernel's form of the law (rig.kernel.regulate).
+        # The kernel's form of the law (rig.base.kernel.regulate).
         self._law_id, self._lam = kernel.LAW_IDS[law]
         group_keys = GAIN_KEYS[law][1]
         n = len(self.target_rad)
@@ -165,7 +165,7 @@ class Regulator:
         """(τ saturated, τ_raw), each shape (n,) [N·m].
 
         The law of :func:`control_torque`, computed joint by joint by the kernel
-        (:func:`rig.kernel.regulate`, the batch engine's too); equal to it up to
+        (:func:`rig.base.kernel.regulate`, the batch engine's too); equal to it up to
         the rounding of the elementary functions (``test_laws.py`` checks it).
         """
         n = len(self.target_rad)

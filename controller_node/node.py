@@ -11,7 +11,7 @@ Parameters: ``robot`` (read-only), ``law``, ``target_deg`` and the gains
 validated as a whole in the on-set callback (rejected with its reason, leaving the
 node as it was) and applied in the post-set callback: the next sample uses it.
 
-Guards (rig/guard.py): a state whose position or velocity has the wrong length, a NaN or
+Guards (rig/base/guard.py): a state whose position or velocity has the wrong length, a NaN or
 Inf, or beyond ``max_position_rad`` / ``max_speed_rad_s`` is dropped and counted. In
 realtime, when no state has been accepted for ``state_timeout_samples`` of its own ticks,
 the controller reports the stale input and counts each further tick as a withheld
@@ -28,11 +28,11 @@ from rclpy.qos import DurabilityPolicy, QoSProfile
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 
-from rig import cdr, contract
-from rig.robots import ConfigError, load_robot
-from rig.guard import Rejections, Watchdog, check_vector
-from rig.ros_main import Diagnostics, HoldUntilMatched, declare_lockstep, log_rejection, run_node
-from rig.timing import PeriodMeter
+from rig.base import cdr, contract
+from rig.base.robots import ConfigError, load_robot
+from rig.base.guard import Rejections, Watchdog, check_vector
+from rig.runtime.ros_main import Diagnostics, HoldUntilMatched, declare_lockstep, log_rejection, run_node
+from rig.base.timing import PeriodMeter
 
 from .settings import GAIN_PARAMETERS, check, describe, regulator
 
@@ -78,7 +78,7 @@ class ControllerNode(Node):
         self.pub_status = self.create_publisher(String, contract.CONTROLLER_STATUS, latched)
         self.create_subscription(JointState, contract.JOINT_STATES, self._on_state, qos)
         self.q = self.qd = None
-        self.enc = cdr.MultiArrayEncoder(self.robot["n"], "float64")  # rig/cdr.py
+        self.enc = cdr.MultiArrayEncoder(self.robot["n"], "float64")  # rig/base/cdr.py
         if self.lockstep:
             self.out_torque = HoldUntilMatched(self, self.pub_torque, 1 + observers)
             self.out_raw = HoldUntilMatched(self, self.pub_raw, observers)

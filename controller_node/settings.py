@@ -27,7 +27,7 @@ def check(values: dict, robot: dict):
         ``law`` (str), ``target_deg`` (sequence of n floats) and every name of
         :data:`GAIN_PARAMETERS` (sequences of n floats, ≥ 0).
     robot : dict
-        A robot file as :func:`rig.robots.load_robot` returns it.
+        A robot file as :func:`rig.base.robots.load_robot` returns it.
     """
     n = robot["n"]
     law = values.get("law")

@@ -6,14 +6,14 @@ The counts are a 32-bit signed counter: the difference of two readings is taken
 modulo 2³² (wrap-safe), and the position is the unwrapped count, so a counter wrap
 is neither a position jump nor a velocity spike. Pure numpy; it knows nothing of the
 emulator (a real encoder board's counts are handled the same). The arithmetic is
-:func:`rig.kernel.estimate`, which the batch engine's loop runs too.
+:func:`rig.base.kernel.estimate`, which the batch engine's loop runs too.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from rig.kernel import estimate as _estimate
+from rig.base.kernel import estimate as _estimate
 
 
 class BackwardDifference:

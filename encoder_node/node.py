@@ -6,7 +6,7 @@ published at once. The estimate is stamped with the node's clock in realtime, an
 with k·T (k = samples received) in lockstep, so that a lockstep run's payloads are
 the same bytes every time.
 
-Guard (rig/guard.py): a reading of the wrong length, outside int32, or whose change from
+Guard (rig/base/guard.py): a reading of the wrong length, outside int32, or whose change from
 the last accepted one exceeds ``max_speed_rad_s`` × T (× the samples since, wrap-safe)
 is dropped and counted; the estimator never sees it. Counts on /diagnostics (~1 Hz).
 """
@@ -21,11 +21,11 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Int32MultiArray
 
-from rig import cdr, contract
-from rig.robots import load_robot
-from rig.guard import Rejections, check_counts
-from rig.ros_main import Diagnostics, HoldUntilMatched, declare_lockstep, log_rejection, run_node
-from rig.timing import PeriodMeter
+from rig.base import cdr, contract
+from rig.base.robots import load_robot
+from rig.base.guard import Rejections, check_counts
+from rig.runtime.ros_main import Diagnostics, HoldUntilMatched, declare_lockstep, log_rejection, run_node
+from rig.base.timing import PeriodMeter
 
 from .estimator import BackwardDifference
 
@@ -50,12 +50,12 @@ class EncoderNode(Node):
             / (2 * math.pi) if speed > 0 else None
         self.previous, self.missed = None, 0
         self.rejections = Rejections()
-        # Realtime: the period error of the counts callback, measured in the node (rig/timing.py).
+        # Realtime: the period error of the counts callback, measured in the node (rig/base/timing.py).
         self.meter = None if self.lockstep else PeriodMeter(robot["sample_period_s"], "counts callback")
         self.diagnostics = Diagnostics(self, f"{contract.ESTIMATOR_NODE}: counts input", self._report,
                                        meter=self.meter)
         self.create_subscription(Int32MultiArray, contract.ENCODER_COUNTS, self._on_counts, qos)
-        self.enc = cdr.JointStateEncoder(robot["joint_names"], (self.n, self.n, 0))  # rig/cdr.py
+        self.enc = cdr.JointStateEncoder(robot["joint_names"], (self.n, self.n, 0))  # rig/base/cdr.py
 
     def _on_counts(self, msg):
         if self.meter is not None:

@@ -32,15 +32,15 @@ class _GravityCoefficients:
         self._kc = None
 
     def kernel_constants(self):
-        """The constants vector ``c`` of :mod:`rig.kernel` (float64, cached)."""
+        """The constants vector ``c`` of :mod:`rig.base.kernel` (float64, cached)."""
         if self._kc is None:
             self._kc = np.array(self._constants() + self._g, dtype=np.float64)
         return self._kc
 
     @property
     def kind(self) -> int:
-        """The model's id in :mod:`rig.kernel`."""
-        from rig.kernel import MODEL_KINDS
+        """The model's id in :mod:`rig.base.kernel`."""
+        from rig.base.kernel import MODEL_KINDS
         return MODEL_KINDS[self.model_name]
 
     def mass_and_bias(self, q, qd):
@@ -51,7 +51,7 @@ class _GravityCoefficients:
         M : ndarray, shape (n, n)
         bias : ndarray, shape (n,)
         """
-        from rig import kernel
+        from rig.base import kernel
         M, bias = np.empty((self.n, self.n)), np.empty(self.n)
         kernel.mass_and_bias(self.kind, self.kernel_constants(), _f64(q), _f64(qd), M, bias)
         return M, bias
@@ -62,14 +62,14 @@ class _GravityCoefficients:
         Equal to solving with :meth:`mass_matrix`, :meth:`coriolis_matrix` and :meth:`gravity`
         (``test_dynamics.py``). ``u``: generalised force other than C q̇ + g [N·m], shape (n,).
         """
-        from rig import kernel
+        from rig.base import kernel
         out = np.empty(self.n)
         kernel.forward_dynamics(self.kind, self.kernel_constants(), _f64(q), _f64(qd), _f64(u), out)
         return out
 
     def constrained_dynamics(self, q, qd, u, stuck):
         """q̈ with q̈_i = 0 for the ``stuck`` joints (bool, shape (n,)), the free ones solving their block of M."""
-        from rig import kernel
+        from rig.base import kernel
         out = np.empty(self.n)
         kernel.constrained_dynamics(self.kind, self.kernel_constants(), _f64(q), _f64(qd), _f64(u),
                                     np.asarray(stuck, dtype=np.bool_), out)

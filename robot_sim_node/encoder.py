@@ -2,14 +2,14 @@
 
 counts = floor(q · cpr / 2π), held in a 32-bit signed counter that wraps
 (…, 2³¹ − 1, −2³¹, …) as the board's does. The arithmetic is
-:func:`rig.kernel.quantize`, which the batch engine's loop runs too.
+:func:`rig.base.kernel.quantize`, which the batch engine's loop runs too.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from rig import kernel
+from rig.base import kernel
 
 INT32_SPAN = 1 << 32
 INT32_MIN = -(1 << 31)

@@ -22,7 +22,7 @@ connected), ``command_topic`` and ``gravity_nm`` (the plant's true gravity
 coefficients: a value other than the robot file's nominal one is a gravity
 mismatch), settable while running.
 
-Guards (rig/guard.py, docs/reliability.md): a command of the wrong length, with NaN or
+Guards (rig/base/guard.py, docs/reliability.md): a command of the wrong length, with NaN or
 Inf, or beyond ``command_limit_factor`` × the torque limit is dropped and counted; the
 plant keeps the last valid command (as if the message had been lost). In realtime, after
 ``command_timeout_samples`` samples without a valid command the drives are disabled
@@ -48,11 +48,11 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, Int32MultiArray
 
-from rig import cdr, contract
-from rig.robots import load_robot
-from rig.guard import Rejections, Watchdog, check_vector
-from rig.ros_main import Diagnostics, declare_lockstep, log_rejection, run_node
-from rig.timing import PeriodMeter
+from rig.base import cdr, contract
+from rig.base.robots import load_robot
+from rig.base.guard import Rejections, Watchdog, check_vector
+from rig.runtime.ros_main import Diagnostics, declare_lockstep, log_rejection, run_node
+from rig.base.timing import PeriodMeter
 
 from . import influences
 from .dynamics import build_model
@@ -121,13 +121,13 @@ class RobotSimNode(Node):
         self.sub_command = None
         self._subscribe(self.get_parameter("command_topic").value)
         n = robot["n"]
-        # The 400 Hz messages as CDR bytes (rig/cdr.py: no per-message conversion in rclpy).
+        # The 400 Hz messages as CDR bytes (rig/base/cdr.py: no per-message conversion in rclpy).
         self.enc_counts = cdr.MultiArrayEncoder(n, "int32")
         self.enc_truth = cdr.JointStateEncoder(robot["joint_names"], (n, n, n))
         self.add_on_set_parameters_callback(self._validate)
         self.add_post_set_parameters_callback(self._apply)
         self.msg_clock = Clock()
-        # Realtime: the timer's own period error, measured in the node (rig/timing.py).
+        # Realtime: the timer's own period error, measured in the node (rig/base/timing.py).
         self.meter = PeriodMeter(robot["sample_period_s"], "timer") if self.mode == "realtime" else None
         self.diagnostics = Diagnostics(self, f"{contract.PLANT_NODE}: command input", self._report,
                                        meter=self.meter)

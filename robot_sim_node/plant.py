@@ -16,7 +16,7 @@ Stick–slip (Karnopp-style, energy-safe):
   M-orthogonal projection onto {q̇_i = 0}: a perfectly plastic impulse, which never
   adds kinetic energy.
 
-The integrator itself is :func:`rig.kernel.plant_step` (compiled with numba
+The integrator itself is :func:`rig.base.kernel.plant_step` (compiled with numba
 when available), which the batch engine's loop calls too. Pure numpy, no ROS.
 """
 
@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from rig import kernel
+from rig.base import kernel
 from .friction import Friction
 
 class Plant:

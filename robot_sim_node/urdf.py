@@ -88,7 +88,7 @@ def urdf_from_robot(robot: dict, velocity_limit_rad_per_s: float = VELOCITY_LIMI
     Parameters
     ----------
     robot : dict
-        A ``buap_3dof`` robot file as :func:`rig.robots.load_robot` returns it: uses
+        A ``buap_3dof`` robot file as :func:`rig.base.robots.load_robot` returns it: uses
         ``joint_names`` (3), ``torque_limit_nm`` (3) [N·m] as each joint's ``effort``,
         ``position_min_deg``/``position_max_deg`` (3) [deg] as ``lower``/``upper`` (written
         in rad), ``nominal_gravity_nm`` (2) [N·m] and ``physical`` (l2, l3 [m], m2, m3 [kg],
@@ -188,7 +188,7 @@ def main(argv=None) -> int:
     """Print the URDF of ``config/robots/buap_3dof.yaml`` (or of the robot file given)."""
     import sys
 
-    from rig.robots import load_robot
+    from rig.base.robots import load_robot
 
     args = sys.argv[1:] if argv is None else list(argv)
     robot = load_robot(args[0] if args else "buap_3dof")

@@ -1,7 +1,7 @@
 """Helpers for tests that start real ROS processes.
 
 Each test gets its own ROS_DOMAIN_ID and localhost-only discovery (see
-:func:`rig.processes.ros_env`), waits on conditions with timeouts, and stops every
+:func:`rig.base.processes.ros_env`), waits on conditions with timeouts, and stops every
 process it started (the ``graph`` fixture in conftest.py does it even on failure).
 """
 
@@ -11,9 +11,9 @@ import itertools
 import os
 import time
 
-from rig import contract
-from rig.processes import executable, ros_env, start, stop
-from rig.robots import config_dir
+from rig.base import contract
+from rig.base.processes import executable, ros_env, start, stop
+from rig.base.robots import config_dir
 
 _counter = itertools.count()
 
@@ -85,7 +85,7 @@ class Graph:
         return wait_for(cond, timeout_s, self.spin, what)
 
     def param_client(self, node_name: str):
-        from rig.param import ParamClient
+        from rig.runtime.param import ParamClient
 
         return ParamClient(self.node, node_name, 10.0, self.executor)
 

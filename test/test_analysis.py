@@ -1,4 +1,4 @@
-"""rig.analysis on synthetic bags whose indices are known in closed form.
+"""rig.analysis.analysis on synthetic bags whose indices are known in closed form.
 
 The synthetic run: 20 samples at rest at home (zero effort), then from t = 0 the error
 of joint j decays as A_j exp(−t/τ_j) with A = q_d (the arm starts at q = 0), sampled at
@@ -13,9 +13,10 @@ import math
 import numpy as np
 import pytest
 
-from rig import analysis, contract
-from rig import bag as rbag
-from rig.bag import BagWriter, Serializer, joint_state
+from rig.analysis import analysis
+from rig.base import contract
+from rig.bags import bag as rbag
+from rig.bags.bag import BagWriter, Serializer, joint_state
 
 T = 0.0025
 T_NS = 2_500_000
@@ -239,7 +240,7 @@ def test_compare(tmp_path, bag_path):
 def _run_cli(capsys, *argv):
     import argparse
 
-    from rig import bag_cli
+    from rig.cli import bag as bag_cli
 
     p = argparse.ArgumentParser(prog="rig")
     sub = p.add_subparsers(dest="command", required=True)

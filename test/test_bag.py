@@ -1,4 +1,4 @@
-"""rig.bag: our bags open in independent readers, foreign bags open in ours, recovery works.
+"""rig.bags.bag: our bags open in independent readers, foreign bags open in ours, recovery works.
 
 No ROS processes here (test_bag_ros.py has them): messages are CDR-encoded in Python.
 """
@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 import yaml
 
-from rig import bag as rbag
-from rig import contract
-from rig.bag import BagError, BagWriter, Serializer, joint_state, open_bag, recover
+from rig.bags import bag as rbag
+from rig.base import contract
+from rig.bags.bag import BagError, BagWriter, Serializer, joint_state, open_bag, recover
 
 T_NS = 2_500_000
 START_NS = 1_700_000_000_000_000_000
@@ -273,7 +273,7 @@ def test_writer_refuses_a_used_directory(tmp_path):
 
 
 def test_info_and_recover_commands(ours, tmp_path, capsys):
-    from rig import bag_cli
+    from rig.cli import bag as bag_cli
 
     path, sent = ours
     info = bag_cli.bag_info(path)
@@ -305,7 +305,7 @@ def test_reader_and_writer_need_no_rclpy(ours):
         "        if name.split('.')[0] in ('rclpy', 'std_msgs', 'sensor_msgs', 'rosgraph_msgs'):\n"
         "            raise ModuleNotFoundError(name)\n"
         "sys.meta_path.insert(0, B())\n"
-        "from rig.bag import open_bag\n"
+        "from rig.bags.bag import open_bag\n"
         "from rig import bag_cli\n"
         f"b = open_bag({str(path)!r})\n"
         "print(sum(1 for _ in b.messages(decode=True)), bag_cli.bag_info(b.path)['message_count'])\n"

@@ -16,10 +16,10 @@ from pathlib import Path
 
 import pytest
 
-from rig import contract
-from rig.bag import open_bag, recover
-from rig.processes import ros_env
-from rig.recorder import recorder_status, start_recorder_process, stop_recorder_process, wait_recorder_ready
+from rig.base import contract
+from rig.bags.bag import open_bag, recover
+from rig.base.processes import ros_env
+from rig.bags.recorder import recorder_status, start_recorder_process, stop_recorder_process, wait_recorder_ready
 
 REPO = Path(__file__).resolve().parent.parent
 STATUS = contract.controller_topic(contract.CONTROLLER_STATUS)
@@ -35,7 +35,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
-from rig import contract
+from rig.base import contract
 
 rclpy.init()
 node = Node(contract.CONTROLLER_NODE)
@@ -180,7 +180,7 @@ def test_play_then_record_gives_the_same_messages(tmp_path):
     rec = player = None
     try:
         rec = start_recorder_process(out, env=env, stderr=subprocess.PIPE)
-        player = subprocess.Popen([sys.executable, "-m", "rig.player", str(src), "--rate", "2",
+        player = subprocess.Popen([sys.executable, "-m", "rig.bags.player", str(src), "--rate", "2",
                                    "--wait-for-subscribers", "--quiet"], env=env, cwd=REPO,
                                   stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         _, err = player.communicate(timeout=60)
@@ -191,7 +191,7 @@ def test_play_then_record_gives_the_same_messages(tmp_path):
 
         def flushed_count():
             try:
-                from rig.bag import _salvage
+                from rig.bags.bag import _salvage
 
                 return len(_salvage(out / f"{out.name}_0.mcap")[2])
             except OSError:

@@ -1,4 +1,4 @@
-"""The batch engine (rig.batch), the experiment loader (rig.experiment) and the indices (rig.metrics)."""
+"""The batch engine (rig.engines.batch), the experiment loader (rig.engines.experiment) and the indices (rig.analysis.metrics)."""
 
 import copy
 import math
@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 import yaml
 
-from rig import metrics
-from rig.batch import Influences, run_experiment
-from rig.experiment import load_experiment, load_plant_overrides
-from rig.robots import ConfigError, config_dir, load_robot
+from rig.analysis import metrics
+from rig.engines.batch import Influences, run_experiment
+from rig.engines.experiment import load_experiment, load_plant_overrides
+from rig.base.robots import ConfigError, config_dir, load_robot
 
 SHORT = 0.25  # s: 100 samples
 
@@ -250,8 +250,8 @@ def test_result_indices_match_the_arrays():
 # -- bags ------------------------------------------------------------------------------------
 
 def test_a_batch_run_writes_a_bag_of_the_graph_topics(tmp_path):
-    from rig import contract
-    from rig.bag import open_bag
+    from rig.base import contract
+    from rig.bags.bag import open_bag
 
     r = run_experiment("buap_45_45_90", law="he1", duration_s=0.05)
     path = r.to_bag(tmp_path / "run")

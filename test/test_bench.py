@@ -2,9 +2,9 @@
 
 import numpy as np
 
-from rig import bench
-from rig.batch import run_experiment
-from rig.experiment import load_experiment
+from rig.studies import bench
+from rig.engines.batch import run_experiment
+from rig.engines.experiment import load_experiment
 
 T = 0.0025
 

@@ -1,4 +1,4 @@
-"""rig/cdr.py: the nodes' hand-made CDR bytes equal rclpy's serialisation and round-trip."""
+"""rig/base/cdr.py: the nodes' hand-made CDR bytes equal rclpy's serialisation and round-trip."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from rig import cdr
+from rig.base import cdr
 
 serialization = pytest.importorskip("rclpy.serialization")
 from sensor_msgs.msg import JointState  # noqa: E402

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rig.robots import load_robot
+from rig.base.robots import load_robot
 from robot_sim_node.dynamics import Buap3Dof, Sanchez2Dof, build_model, kinetic_energy
 from robot_sim_node.friction import Friction
 from robot_sim_node.plant import Plant, energy

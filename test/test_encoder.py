@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from encoder_node.estimator import BackwardDifference
-from rig.robots import load_robot
+from rig.base.robots import load_robot
 from robot_sim_node.encoder import quantize, wrap_int32
 
 INT32_MIN, INT32_MAX = -(2 ** 31), 2 ** 31 - 1

@@ -5,7 +5,7 @@ import itertools
 import numpy as np
 import pytest
 
-from rig.robots import load_robot
+from rig.base.robots import load_robot
 from robot_sim_node.dynamics import build_model
 
 
@@ -32,7 +32,7 @@ def test_constrained_dynamics_and_mass_bias_match_numpy(name):
 
 
 def test_solve_free_matches_numpy():
-    from rig.kernel import solve_free
+    from rig.base.kernel import solve_free
 
     rng = np.random.default_rng(3)
     for _ in range(100):
@@ -53,7 +53,7 @@ def test_solve_free_matches_numpy():
 def test_regulator_scalar_path_matches_control_torque(law):
     from controller_node.laws import control_torque, saturate
     from controller_node.settings import regulator
-    from rig.experiment import load_experiment
+    from rig.engines.experiment import load_experiment
 
     exp = load_experiment("buap_45_45_90.yaml")
     values = dict(exp.controller, law=law)

@@ -10,7 +10,7 @@ import pytest
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from rig import contract
+from rig.base import contract
 
 pytestmark = pytest.mark.timeout(120)
 

@@ -1,10 +1,10 @@
-"""The pure guards and watchdog of rig/guard.py (no ROS)."""
+"""The pure guards and watchdog of rig/base/guard.py (no ROS)."""
 
 import math
 
 import numpy as np
 
-from rig.guard import Rejections, Watchdog, check_counts, check_vector
+from rig.base.guard import Rejections, Watchdog, check_counts, check_vector
 
 LIMIT = np.array([15.0, 50.0, 4.0])
 
@@ -67,8 +67,8 @@ def test_watchdog_zero_timeout_is_off():
 
 import pytest  # noqa: E402
 
-from rig.experiment import load_experiment  # noqa: E402
-from rig.robots import ConfigError  # noqa: E402
+from rig.engines.experiment import load_experiment  # noqa: E402
+from rig.base.robots import ConfigError  # noqa: E402
 
 
 @pytest.mark.parametrize("node,name,value,ok", [

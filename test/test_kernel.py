@@ -1,4 +1,4 @@
-"""rig/kernel.py: compiled (numba) and interpreted runs of one source give the same bits,
+"""rig/base/kernel.py: compiled (numba) and interpreted runs of one source give the same bits,
 and the batch engine's loop is the nodes' objects stepped one by one.
 
 The interpreted run is a child interpreter with ``DD_RIG_NO_JIT=1`` (the kernel then never
@@ -19,8 +19,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rig import kernel
-from rig.batch import run_experiment
+from rig.base import kernel
+from rig.engines.batch import run_experiment
 
 REPO = Path(__file__).resolve().parent.parent
 INFLUENCES = {"q0_dither_counts": 1.0, "friction_variation": 0.2, "torque_noise_frac": 0.02}
@@ -28,8 +28,8 @@ INFLUENCES = {"q0_dither_counts": 1.0, "friction_variation": 0.2, "torque_noise_
 CHILD = r"""
 import json, sys
 import numpy as np
-from rig import kernel
-from rig.batch import run_experiment
+from rig.base import kernel
+from rig.engines.batch import run_experiment
 assert not kernel.JIT
 out = {}
 for config, law in (("buap_45_45_90", "he1"), ("buap_45_45_90", "pd"), ("sanchez_2dof", "psi")):
@@ -65,7 +65,7 @@ def test_batch_loop_equals_the_node_objects_stepped_one_by_one():
     """run_loop ≡ Plant.step / BackwardDifference.update / Regulator.command / quantize, bitwise."""
     from controller_node.settings import regulator
     from encoder_node.estimator import BackwardDifference
-    from rig.experiment import prepare
+    from rig.engines.experiment import prepare
     from robot_sim_node.dynamics import build_model
     from robot_sim_node.encoder import quantize
     from robot_sim_node.friction import Friction

@@ -13,7 +13,7 @@ import yaml
 from controller_node.gravity import gravity_buap_3dof, nominal_gravity
 from controller_node.laws import GAIN_KEYS, LAWS, Regulator, control_torque, he_f, psi, saturate
 from controller_node.settings import GAIN_PARAMETERS, check, regulator
-from rig.robots import load_robot
+from rig.base.robots import load_robot
 
 REPO = Path(__file__).resolve().parent.parent
 SQRT2 = math.sqrt(2.0)

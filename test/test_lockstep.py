@@ -7,7 +7,7 @@ from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, Int32MultiArray
 
-from rig import contract
+from rig.base import contract
 
 pytestmark = pytest.mark.timeout(120)
 N_SAMPLES = 300
@@ -29,10 +29,10 @@ def lockstep_run(graph, composed: bool):
     lock = ["-p", "mode:=lockstep", "-p", "observers:=1", "-p", "use_sim_time:=true"]
     args = ["-p", "enabled:=false", *lock, "-p", f"max_samples:={N_SAMPLES}"]
     if composed:
-        from rig.processes import start
+        from rig.base.processes import start
         import sys
-        from rig.robots import config_dir
-        graph.children.append(start("composed", [sys.executable, "-m", "rig.composed", "--ros-args", "--params-file",
+        from rig.base.robots import config_dir
+        graph.children.append(start("composed", [sys.executable, "-m", "rig.engines.composed", "--ros-args", "--params-file",
                                                  str(config_dir() / "buap_45_45_90.yaml"), *args], graph.env,
                                     graph.log_dir))
     else:

@@ -17,7 +17,7 @@ import pytest
 
 REPO = Path(__file__).resolve().parent.parent
 NODE_PACKAGES = ("robot_sim_node", "encoder_node", "controller_node")
-RIG_CORES = ("rig.contract", "rig.robots", "rig.guard", "rig.kernel")
+RIG_CORES = ("rig.base.contract", "rig.base.robots", "rig.base.guard", "rig.base.kernel")
 EXPECTED = {
     "robot_sim_node.dynamics", "robot_sim_node.friction", "robot_sim_node.plant",
     "robot_sim_node.encoder", "robot_sim_node.urdf", "encoder_node.estimator",

@@ -14,7 +14,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, Int32MultiArray
 
-from rig import contract
+from rig.base import contract
 
 @pytest.fixture(autouse=True)
 def _no_stale_shm():

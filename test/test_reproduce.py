@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 import yaml
 
-from rig import calibrate, reproduce
-from rig.batch import run_experiment
-from rig.experiment import load_experiment, load_plant_overrides
-from rig.papers import PACKAGED, load_papers, papers_path
-from rig.robots import config_dir
+from rig.studies import calibrate, reproduce
+from rig.engines.batch import run_experiment
+from rig.engines.experiment import load_experiment, load_plant_overrides
+from rig.studies.papers import PACKAGED, load_papers, papers_path
+from rig.base.robots import config_dir
 
 
 def rig(argv, capsys):
@@ -100,7 +100,7 @@ def test_bad_arguments(capsys):
     assert code == 2 and err.count("\n") == 1
     code, _, err = rig(["reproduce", "--via-graph", "--paper", "sanchez", "--runs", "1", "--quiet"], capsys)
     if reproduce.runner(True) is None:      # until the lockstep runner exists: a clear one-line error
-        assert code == 2 and "rig.lockstep.run_experiment" in err
+        assert code == 2 and "rig.engines.lockstep.run_experiment" in err
 
 
 def test_checks_can_fail():

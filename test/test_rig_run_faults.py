@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from sensor_msgs.msg import JointState
 
-from rig import contract
+from rig.base import contract
 
 @pytest.fixture(autouse=True)
 def _no_stale_shm():
@@ -73,7 +73,7 @@ def test_killed_controller_ends_rig_run_non_zero_naming_it_and_keeps_the_bag(gra
     assert "controller_node was killed by signal 9" in err, err
     assert (bag / "metadata.yaml").exists(), err
     assert "bag of the run so far is kept" in err
-    from rig.analysis import analyze
+    from rig.analysis.analysis import analyze
 
     assert analyze(bag)["topics"][contract.TRUE_JOINT_STATES] > 200
     for name in (contract.PLANT_NODE, contract.ESTIMATOR_NODE, "rig"):

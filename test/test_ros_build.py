@@ -9,8 +9,8 @@ from pathlib import Path
 
 import pytest
 
-from rig import contract
-from rig.processes import Child, ros_env, stop
+from rig.base import contract
+from rig.base.processes import Child, ros_env, stop
 
 ROOT = Path(__file__).resolve().parent.parent
 NODES = (contract.PLANT_NODE, contract.ESTIMATOR_NODE, contract.CONTROLLER_NODE)

@@ -13,8 +13,8 @@ import re
 import numpy as np
 import pytest
 
-from rig import sweep as sw
-from rig.robots import ConfigError
+from rig.studies import sweep as sw
+from rig.base.robots import ConfigError
 
 BASE = {
     "experiments": ["buap_45_45_90"],
@@ -262,10 +262,10 @@ def test_a_diverging_run_is_recorded_with_its_status(tmp_path):
 
 
 def test_nan_and_engine_errors_are_rows_not_gaps(tmp_path, monkeypatch):
-    from rig.batch import run_experiment
+    from rig.engines.batch import run_experiment
 
     r = run_experiment("buap_45_45_90", duration_s=0.05)
-    robot = __import__("rig.robots", fromlist=["load_robot"]).load_robot("buap_3dof")
+    robot = __import__("rig.base.robots", fromlist=["load_robot"]).load_robot("buap_3dof")
     assert sw.measure(r, robot)["status"] == "ok"
     r.q[7:, 1] = np.nan
     m = sw.measure(r, robot)
@@ -288,7 +288,7 @@ def test_nan_and_engine_errors_are_rows_not_gaps(tmp_path, monkeypatch):
 # -- the command -----------------------------------------------------------------------------------
 
 def test_the_command_writes_table_csv_plots_and_bags(tmp_path, capsys):
-    from rig.analysis import analyze
+    from rig.analysis.analysis import analyze
     from rig.cli import main
 
     spec = tmp_path / "he1.yaml"

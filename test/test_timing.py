@@ -1,6 +1,6 @@
-"""rig/timing.py: the nodes' period meter and the window statistics taken from two reports."""
+"""rig/base/timing.py: the nodes' period meter and the window statistics taken from two reports."""
 
-from rig.timing import EDGES_US, PeriodMeter, window
+from rig.base.timing import EDGES_US, PeriodMeter, window
 
 T_NS = 2_500_000
 

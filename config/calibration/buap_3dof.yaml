@@ -1,4 +1,4 @@
-# Plant calibration of buap_3dof, written by `rig calibrate` (rig/calibrate.py); do not edit by hand.
+# Plant calibration of buap_3dof, written by `rig calibrate` (rig/studies/calibrate.py); do not edit by hand.
 # friction: the robot file's friction section to use; gravity_nm: the plant's TRUE gravity
 # coefficients [a, b] of g2 = a sin q2 + b sin(q2+q3), g3 = b sin(q2+q3) (robot_sim_node's
 # gravity_nm parameter; null = the printed one). The controller keeps compensating the

@@ -47,7 +47,7 @@ def share_dir() -> Path:
         share = Path(prefix) / "share" / "dd_rig"
         if (share / "config" / "robots").is_dir():
             return share
-    return Path(__file__).resolve().parent.parent
+    return Path(__file__).resolve().parents[2]
 
 
 def config_dir() -> Path:

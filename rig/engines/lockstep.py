@@ -1,6 +1,6 @@
 """One experiment over DDS in lockstep, returned as the batch engine's :class:`Result`.
 
-``run_experiment`` takes the arguments of :func:`rig.batch.run_experiment` and runs
+``run_experiment`` takes the arguments of :func:`rig.engines.batch.run_experiment` and runs
 the same experiment as the real node graph (composed: one process, one executor, real
 topics; or separate processes), recorded into a bag, which it reads back into a
 Result — so ``rig reproduce --via-graph`` compares the two engines on equal terms.
@@ -16,26 +16,26 @@ from pathlib import Path
 
 import numpy as np
 
-from . import contract
+from rig.base import contract
 
 
 def run_experiment(config, law=None, target_deg=None, duration_s: float = 5.0, seed: int = 0,
                    influences=None, plant_overrides=None, substeps=None, composed: bool = True,
                    domain_id=None, keep_bag=None):
-    """Run one experiment through the lockstep graph; see :func:`rig.batch.run_experiment`.
+    """Run one experiment through the lockstep graph; see :func:`rig.engines.batch.run_experiment`.
 
     ``composed``: the three nodes in one process (default) or in three. ``domain_id``:
-    default a free one of its own (rig.processes.pick_domain_id), as ``rig run`` picks.
+    default a free one of its own (rig.base.processes.pick_domain_id), as ``rig run`` picks.
     ``keep_bag``: a folder to keep the bag in (default: a temporary one, removed).
     """
     import time
 
     import yaml
 
-    from .batch import Influences, Result
-    from .bag import open_bag
-    from .experiment import prepare
-    from .launcher import run_graph
+    from rig.engines.batch import Influences, Result
+    from rig.bags.bag import open_bag
+    from rig.engines.experiment import prepare
+    from rig.engines.launcher import run_graph
 
     exp = prepare(config, law, target_deg)
     infl = Influences.of(influences)
@@ -58,7 +58,7 @@ def run_experiment(config, law=None, target_deg=None, duration_s: float = 5.0, s
         cfg = tmp / "experiment.yaml"
         cfg.write_text(yaml.safe_dump({"/**": {"ros__parameters": {"robot": robot_ref}}}))
         bag_dir = Path(keep_bag) if keep_bag else tmp / "bag"
-        from .processes import pick_domain_id
+        from rig.base.processes import pick_domain_id
 
         args = argparse.Namespace(log_dir=tmp / "logs", domain_id=pick_domain_id() if domain_id is None else domain_id,
                                   duration=N * T, mode="lockstep", rate_factor=0.0, composed=composed)

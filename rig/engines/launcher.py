@@ -13,7 +13,7 @@
    drives are enabled) writes the run into ``bags/<UTC stamp>_<law>/``, and the
    analysis of that bag ends the report.
 
-``--mode batch`` runs the same cores in this process instead (rig/batch.py) and
+``--mode batch`` runs the same cores in this process instead (rig/engines/batch.py) and
 writes the same kind of bag.
 """
 
@@ -25,9 +25,9 @@ import sys
 import time
 from pathlib import Path
 
-from . import contract
-from .processes import apply_ros_env, executable, pick_domain_id, ros_env, start, stop
-from .robots import ConfigError
+from rig.base import contract
+from rig.base.processes import apply_ros_env, executable, pick_domain_id, ros_env, start, stop
+from rig.base.robots import ConfigError
 
 DEFAULT_CONFIG = "buap_45_45_90.yaml"
 NODES = (contract.PLANT_NODE, contract.ESTIMATOR_NODE, contract.CONTROLLER_NODE)
@@ -64,7 +64,7 @@ def register(sub) -> None:
 
 
 def cmd_run(args) -> int:
-    from .experiment import prepare, resolve
+    from rig.engines.experiment import prepare, resolve
 
     if not (args.duration > 0 and math.isfinite(args.duration)):
         raise ConfigError("--duration", "-", "must be a positive number of seconds")
@@ -74,14 +74,14 @@ def cmd_run(args) -> int:
     overrides, calibration = plant_calibration(robot, args.calibration)
     bag_dir = None
     if not args.no_record:
-        from .recorder import default_output
+        from rig.bags.recorder import default_output
 
         bag_dir = Path(args.bag) if args.bag else default_output(values["law"])
         if bag_dir.exists() and any(bag_dir.iterdir()):
             raise ConfigError("--bag", "-", f"{bag_dir} exists and is not empty")
 
     if args.mode == "batch":
-        from .batch import run_experiment
+        from rig.engines.batch import run_experiment
 
         result = run_experiment(exp, duration_s=args.duration, plant_overrides=overrides)
         s = result.summary()
@@ -95,7 +95,7 @@ def cmd_run(args) -> int:
         if overrides:
             import tempfile
 
-            from .lockstep import plant_override_parameters
+            from rig.engines.lockstep import plant_override_parameters
 
             ref, plant = plant_override_parameters(robot, overrides, overrides.get("gravity_nm"),
                                                    Path(tempfile.mkdtemp(prefix="rig_calibration_")))
@@ -110,7 +110,7 @@ def cmd_run(args) -> int:
         summary["domain_id"] = args.domain_id
     summary["calibration"] = calibration
     if bag_dir is not None:
-        from .analysis import analyze
+        from rig.analysis.analysis import analyze
 
         summary["bag"] = str(bag_dir)
         summary["analysis"] = analyze(bag_dir)
@@ -119,7 +119,7 @@ def cmd_run(args) -> int:
     else:
         print_summary(summary, robot)
         if bag_dir is not None:
-            from .analysis import format_report
+            from rig.analysis.analysis import format_report
 
             print()
             print(format_report(summary["analysis"]))
@@ -128,7 +128,7 @@ def cmd_run(args) -> int:
 
 def plant_calibration(robot: dict, choice: str):
     """(plant overrides or None, calibration file or None) for ``--calibration``."""
-    from .reproduce import calibration_for
+    from rig.studies.reproduce import calibration_for
 
     overrides, path = calibration_for(robot["name"], choice)
     if overrides is None and choice not in ("none", "auto"):
@@ -143,7 +143,7 @@ def run_graph(args, cfg_path, robot, values, bag_dir, extra=None) -> dict:
     """
     import tempfile
 
-    from .processes import Child
+    from rig.base.processes import Child
 
     log_dir = args.log_dir or Path(tempfile.mkdtemp(prefix="rig_run_"))
     log_dir.mkdir(parents=True, exist_ok=True)
@@ -165,7 +165,7 @@ def run_graph(args, cfg_path, robot, values, bag_dir, extra=None) -> dict:
     children, recorder = [], None
     try:
         if bag_dir is not None:
-            from .recorder import start_recorder_process
+            from rig.bags.recorder import start_recorder_process
 
             log = open(log_dir / "recorder.log", "wb")
             proc = start_recorder_process(bag_dir, env=env, use_sim_time=lockstep, stdout=log, stderr=log)
@@ -173,7 +173,7 @@ def run_graph(args, cfg_path, robot, values, bag_dir, extra=None) -> dict:
             recorder = Child("recorder", proc, log_dir / "recorder.log")
         ros_args = ["--ros-args", "--params-file", str(cfg_path), "--params-file", str(overrides)]
         if args.composed:
-            children.append(start("composed", [sys.executable, "-m", "rig.composed", *ros_args], env, log_dir))
+            children.append(start("composed", [sys.executable, "-m", "rig.engines.composed", *ros_args], env, log_dir))
         else:
             for node in NODES:
                 children.append(start(node, [executable(node), *ros_args], env, log_dir))
@@ -181,7 +181,7 @@ def run_graph(args, cfg_path, robot, values, bag_dir, extra=None) -> dict:
 
         def before_enable(spin):
             if recorder is not None:
-                from .recorder import wait_recorder_ready
+                from rig.bags.recorder import wait_recorder_ready
 
                 wait_recorder_ready(recorder.popen, received=not lockstep, spin=spin)
 
@@ -198,7 +198,7 @@ def run_graph(args, cfg_path, robot, values, bag_dir, extra=None) -> dict:
     finally:
         stop(children)
         if recorder is not None:
-            from .recorder import stop_recorder_process
+            from rig.bags.recorder import stop_recorder_process
 
             if not lockstep:
                 drain_recorder(recorder.popen)
@@ -213,7 +213,7 @@ def drain_recorder(proc, expected=None, timeout_s: float = 30.0) -> None:
     is simulated: wait until it has received ``expected`` messages on every sample topic. In realtime (``expected`` None) wait until its counts stop
     moving for 0.3 s. Either way at most ``timeout_s``.
     """
-    from .recorder import recorder_status
+    from rig.bags.recorder import recorder_status
 
     topics = (contract.TRUE_JOINT_STATES, contract.ENCODER_COUNTS, contract.JOINT_STATES,
               contract.DEFAULT_COMMAND_TOPIC, contract.controller_topic(contract.CONTROLLER_TORQUE_RAW))
@@ -269,7 +269,7 @@ def monitor(children, robot: dict, values: dict, n_samples: int, mode: str, doma
     from rosgraph_msgs.msg import Clock
     from std_msgs.msg import Float64MultiArray, Int32MultiArray
 
-    from .param import ParamClient
+    from rig.runtime.param import ParamClient
 
     apply_ros_env(domain_id)
     period_ns = round(robot["sample_period_s"] * 1e9)

@@ -40,7 +40,7 @@ import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-from .robots import ConfigError
+from rig.base.robots import ConfigError
 
 #: Top-level keys of a spec.
 SPEC_KEYS = ("name", "robot", "experiments", "laws", "targets", "duration_s", "calibration", "substeps",
@@ -152,10 +152,10 @@ def load_spec(source) -> Spec:
     """
     from controller_node.laws import GAIN_KEYS, LAWS
 
-    from .batch import Influences
-    from .experiment import resolve
-    from .reproduce import calibration_for
-    from .robots import read_yaml
+    from rig.engines.batch import Influences
+    from rig.engines.experiment import resolve
+    from rig.studies.reproduce import calibration_for
+    from rig.base.robots import read_yaml
 
     if isinstance(source, dict):
         path, data = "<spec>", copy.deepcopy(source)
@@ -190,7 +190,7 @@ def load_spec(source) -> Spec:
             p = p2 if p2.is_file() else p
         if not p.is_file():
             raise _err(path, key, f"no experiment file {e!r} (a path, or a name under config/)")
-        from .experiment import load_experiment
+        from rig.engines.experiment import load_experiment
 
         try:
             exp = load_experiment(p)
@@ -534,8 +534,8 @@ def _experiment_of(run):
 
 
 def _result_of(run):
-    """The engine call: a run dict → :class:`rig.batch.Result` (used for rows and for bags)."""
-    from .batch import run_experiment
+    """The engine call: a run dict → :class:`rig.engines.batch.Result` (used for rows and for bags)."""
+    from rig.engines.batch import run_experiment
 
     return run_experiment(_experiment_of(run), duration_s=run["duration_s"], seed=run["seed"],
                           influences=run["influences"] or None, plant_overrides=run["overrides"],
@@ -552,7 +552,7 @@ def _row_head(run) -> dict:
 
 
 def measure(result, robot) -> dict:
-    """Status and indices of one :class:`rig.batch.Result` (a row's measured part)."""
+    """Status and indices of one :class:`rig.engines.batch.Result` (a row's measured part)."""
     import numpy as np
 
     out = {"status": "ok", "message": None}

@@ -38,7 +38,7 @@ from dataclasses import asdict, dataclass, field, fields
 
 import numpy as np
 
-from . import metrics
+from rig.analysis import metrics
 
 
 @dataclass(frozen=True)
@@ -131,7 +131,7 @@ class Result:
         return self.target_deg[None, :] - np.degrees(self.q)
 
     def l2_deg(self, t0_s: float, t1_s: float) -> float:
-        """L²[q̃] over [t0, t1) [deg] (:func:`rig.metrics.l2_deg`)."""
+        """L²[q̃] over [t0, t1) [deg] (:func:`rig.analysis.metrics.l2_deg`)."""
         return metrics.l2_deg(self.error_deg, self.period_s, t0_s, t1_s)
 
     @property
@@ -164,11 +164,11 @@ class Result:
         return out
 
     def to_bag(self, path) -> str:
-        """Write the run as a rosbag2/MCAP bag of the graph's topics (via :mod:`rig.bag`)."""
+        """Write the run as a rosbag2/MCAP bag of the graph's topics (via :mod:`rig.bags.bag`)."""
         try:
-            from . import bag
-        except ImportError as exc:  # pragma: no cover - until rig/bag.py lands
-            raise RuntimeError("rig.bag is not available: cannot write a bag") from exc
+            from rig.bags import bag
+        except ImportError as exc:  # pragma: no cover - until rig/bags/bag.py lands
+            raise RuntimeError("rig.bags.bag is not available: cannot write a bag") from exc
         return bag.write_result(self, path)
 
 
@@ -178,7 +178,7 @@ def run_experiment(config, law=None, target_deg=None, duration_s: float = 5.0, s
 
     Parameters
     ----------
-    config : str, Path, dict or rig.experiment.Experiment
+    config : str, Path, dict or rig.engines.experiment.Experiment
         An experiment file (path or name under ``config/``), its mapping, or a loaded one.
     law : str, optional
         Overrides the file's ``controller_node.law``.
@@ -193,7 +193,7 @@ def run_experiment(config, law=None, target_deg=None, duration_s: float = 5.0, s
     plant_overrides : dict, optional
         ``friction`` (a robot-file friction section) and/or ``gravity_nm`` (true gravity
         coefficients) replacing the experiment's, e.g. from a calibration file
-        (:func:`rig.experiment.load_plant_overrides`).
+        (:func:`rig.engines.experiment.load_plant_overrides`).
     substeps : int, optional
         Overrides the plant's RK4 substeps per sample.
 
@@ -211,8 +211,8 @@ def run_experiment(config, law=None, target_deg=None, duration_s: float = 5.0, s
     from robot_sim_node.influences import draw as draw_influences
     from robot_sim_node.plant import Plant
 
-    from . import kernel
-    from .experiment import prepare
+    from rig.base import kernel
+    from rig.engines.experiment import prepare
 
     exp = prepare(config, law, target_deg)
     infl = Influences.of(influences)

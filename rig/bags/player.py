@@ -18,7 +18,7 @@ from __future__ import annotations
 import sys
 import time
 
-from . import contract
+from rig.base import contract
 
 
 def _qos_for(info):
@@ -45,7 +45,7 @@ def play(path, rate: float = 1.0, clock: bool = False, topics=None, loop: bool =
     import rclpy
     from rclpy.executors import ExternalShutdownException
 
-    from .bag import BagError, open_bag
+    from rig.bags.bag import BagError, open_bag
 
     if not rate > 0:
         print(f"rig: error: --rate must be > 0, got {rate}", file=sys.stderr)
@@ -176,7 +176,7 @@ def register(subparsers) -> None:
 def main(argv=None) -> int:
     import argparse
 
-    p = argparse.ArgumentParser(prog="python -m rig.player")
+    p = argparse.ArgumentParser(prog="python -m rig.bags.player")
     register(p.add_subparsers(dest="command", required=True))
     args = p.parse_args(["play", *(sys.argv[1:] if argv is None else argv)])
     return args.func(args)

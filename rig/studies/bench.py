@@ -94,7 +94,7 @@ def _proc_cpu_ticks(pid: int):
 
 
 def _proc_rss_mb(pid: int):
-    from .processes import rss_kb
+    from rig.base.processes import rss_kb
 
     kb = rss_kb(pid)
     return None if kb is None else kb / 1024.0
@@ -102,10 +102,10 @@ def _proc_rss_mb(pid: int):
 
 def realtime(config: str, duration_s: float, domain_id: int) -> dict:
     """Section 1 (module docstring). Returns the figures and the raw period errors."""
-    from .experiment import load_experiment, resolve
-    from .launcher import NODES, run_overrides
-    from .processes import Child, apply_ros_env, executable, ros_env, start, stop
-    from .recorder import start_recorder_process, stop_recorder_process, wait_recorder_ready
+    from rig.engines.experiment import load_experiment, resolve
+    from rig.engines.launcher import NODES, run_overrides
+    from rig.base.processes import Child, apply_ros_env, executable, ros_env, start, stop
+    from rig.bags.recorder import start_recorder_process, stop_recorder_process, wait_recorder_ready
 
     cfg_path = resolve(config)
     exp = load_experiment(cfg_path)
@@ -140,8 +140,8 @@ def _realtime_monitor(children, recorder, robot, values, duration_s, wait_record
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray, Int32MultiArray
 
-    from . import contract
-    from .param import ParamClient
+    from rig.base import contract
+    from rig.runtime.param import ParamClient
 
     period_ns = round(robot["sample_period_s"] * 1e9)
     rec = {"truth": [], "counts": [], "estimate": [], "command": [], "estimate_stamp": []}
@@ -166,7 +166,7 @@ def _realtime_monitor(children, recorder, robot, values, duration_s, wait_record
         node.create_subscription(JointState, contract.JOINT_STATES, recorder_of("estimate"), qos, raw=True)
         node.create_subscription(Float64MultiArray, contract.DEFAULT_COMMAND_TOPIC, recorder_of("command"), qos,
                                  raw=True)
-        # The nodes' own period meters (rig/timing.py), reported on /diagnostics ~1 Hz.
+        # The nodes' own period meters (rig/base/timing.py), reported on /diagnostics ~1 Hz.
         from diagnostic_msgs.msg import DiagnosticArray
 
         rec["diagnostics"] = []
@@ -259,7 +259,7 @@ def _period_stats(arrivals_ns, T_s) -> dict:
 
 def _node_side_periods(rec) -> dict:
     """Per node, the window's period statistics from its own meter (two /diagnostics reports)."""
-    from .timing import window
+    from rig.base.timing import window
 
     t0, t1 = rec.get("window_ns") or (None, None)
     out = {}
@@ -331,7 +331,7 @@ def _realtime_figures(rec, robot, values, T) -> dict:
     out = {
         "duration_s": rec["wall_s"],
         "period_error_p99_us": worst,
-        "period_error_p99_note": "worst node, measured inside each node (rig/timing.py: steady clock at the "
+        "period_error_p99_note": "worst node, measured inside each node (rig/base/timing.py: steady clock at the "
                                  "start of its 400 Hz callback): the upper edge of the histogram bin holding the "
                                  "99th percentile",
         "late_periods": int(sum(s.get("late_periods", 0) for s in node_side.values())) if node_side else None,
@@ -383,13 +383,13 @@ def lockstep(config, short_s, long_s, domain_id) -> dict:
 
 @functools.lru_cache(maxsize=4)
 def _experiment(config):
-    from .experiment import load_experiment
+    from rig.engines.experiment import load_experiment
 
     return load_experiment(config)
 
 
 def _sweep_one(args):
-    from .batch import run_experiment
+    from rig.engines.batch import run_experiment
 
     config, kv0 = args
     exp = _experiment(config)  # read once per worker, as rig sweep does
@@ -432,7 +432,7 @@ def solve_ivp_peer(config, duration_s: float, friction: dict):
     from robot_sim_node.dynamics import build_model
     from robot_sim_node.encoder import quantize
 
-    from .experiment import load_experiment
+    from rig.engines.experiment import load_experiment
 
     exp = load_experiment(config)
     robot = exp.robot
@@ -464,12 +464,12 @@ def solve_ivp_peer(config, duration_s: float, friction: dict):
 
 
 def batch(config, quick: bool, runs_timed: int) -> dict:
-    from .batch import run_experiment
-    from .experiment import load_experiment
+    from rig.engines.batch import run_experiment
+    from rig.engines.experiment import load_experiment
 
     single = [run_experiment(config, duration_s=5.0).wall_s for _ in range(2 if quick else 3)]
     out = {"rtf_single": 5.0 / min(single), "single_5s_wall_s": min(single),
-           "note_single": "min of repeated 5 s runs of rig/batch.py run_experiment (the loop only)"}
+           "note_single": "min of repeated 5 s runs of rig/engines/batch.py run_experiment (the loop only)"}
     out.update(sweep(config, runs_timed))
     # Peer and accuracy, on the frictionless plant (solve_ivp has no stick-slip model).
     exp = load_experiment(config)
@@ -532,7 +532,7 @@ def _strip(obj):
 
 def cmd_bench(args) -> int:
     sections = args.only or ["realtime", "lockstep", "batch"]
-    from .processes import pick_domain_id
+    from rig.base.processes import pick_domain_id
 
     domain_id = args.domain_id if args.domain_id is not None else pick_domain_id()
     t0 = time.perf_counter()

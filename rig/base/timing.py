@@ -10,7 +10,7 @@ controller's state callback — and keeps, for the period error e = |Δt − T|:
 * the count of periods longer than 2T (a missed beat), and the largest e since the last
   report and since the start.
 
-The node reports :meth:`values` on /diagnostics (rig.ros_main.Diagnostics) about once a
+The node reports :meth:`values` on /diagnostics (rig.runtime.ros_main.Diagnostics) about once a
 second. :func:`window` turns two reports into p50/p99 bounds and the fractions.
 """
 

@@ -6,7 +6,7 @@ Paper 000 (``sanchez``): PD vs ψ on the 2-DOF robot (``config/sanchez_2dof.yaml
 paper gives no target, gains or duration — that file documents the choice).
 
 Each experiment runs ``--runs`` times (default 10, as the papers average ten runs) with
-seeds ``--seed``, ``--seed`` + 1, … and the stochastic influences of :mod:`rig.batch`
+seeds ``--seed``, ``--seed`` + 1, … and the stochastic influences of :mod:`rig.engines.batch`
 (defaults :data:`DEFAULT_INFLUENCES`; ``--no-influences`` for deterministic runs). The
 table shows the mean indices next to the paper's (``papers.yaml``), the relative
 differences and the run-to-run spread: the largest deviation of one run's L² 0–5 s from
@@ -15,8 +15,8 @@ the mean, in % of the mean (the paper's "difference with the average").
 The plant is the experiment's, with the calibration ``config/calibration/<robot>.yaml``
 applied when it exists (``--calibration none`` leaves the robot file's plant, ``PATH``
 picks another file). Runs use the batch engine; ``--via-graph`` hands each run to the
-lockstep graph runner (``rig.lockstep.run_experiment``, same signature and Result as
-:func:`rig.batch.run_experiment`) once that exists.
+lockstep graph runner (``rig.engines.lockstep.run_experiment``, same signature and Result as
+:func:`rig.engines.batch.run_experiment`) once that exists.
 """
 
 from __future__ import annotations
@@ -31,11 +31,11 @@ EXPERIMENTS = {
                 ("buap_135_70_110", ("he1", "he2", "he3", "pd"))),
     "sanchez": (("sanchez_2dof", ("pd", "psi")),),
 }
-#: What a real rig varies from run to run (see rig.batch): the true start anywhere inside
+#: What a real rig varies from run to run (see rig.engines.batch): the true start anywhere inside
 #: the zero count, ±2 % friction per joint and run, drive noise 0.2 % of peak torque (1σ).
 DEFAULT_INFLUENCES = {"q0_dither_counts": 1.0, "friction_variation": 0.02, "torque_noise_frac": 0.002}
 #: Module and function that run one experiment over DDS in lockstep (issue 4, item 1).
-GRAPH_RUNNER = ("rig.lockstep", "run_experiment")
+GRAPH_RUNNER = ("rig.engines.lockstep", "run_experiment")
 ROW_KEYS = ("paper", "target_deg", "law", "l2_0_5_deg", "l2_4_5_deg", "steady_error_deg",
             "paper_l2_0_5_deg", "paper_l2_4_5_deg", "spread_pct")
 
@@ -82,8 +82,8 @@ def influences_of(args) -> dict:
 
 def calibration_for(robot_name: str, choice: str):
     """(plant overrides or None, the file used or None) for one robot."""
-    from .experiment import load_plant_overrides
-    from .robots import config_dir
+    from rig.engines.experiment import load_plant_overrides
+    from rig.base.robots import config_dir
 
     if choice == "none":
         return None, None
@@ -102,7 +102,7 @@ def calibration_for(robot_name: str, choice: str):
 def runner(via_graph: bool):
     """The function that runs one experiment: the batch engine, or the lockstep graph's."""
     if not via_graph:
-        from .batch import run_experiment
+        from rig.engines.batch import run_experiment
 
         return run_experiment
     import importlib
@@ -115,7 +115,7 @@ def runner(via_graph: bool):
 
 
 def paper_figures(papers: dict, paper: str, target_deg, law: str) -> dict:
-    from .papers import terneus_target
+    from rig.studies.papers import terneus_target
 
     if paper == "terneus":
         entry = terneus_target(papers, target_deg)["results"][law]
@@ -200,8 +200,8 @@ class Progress:
 def reproduce(papers_chosen, runs, seed=0, influences=None, calibration="auto", duration_s=5.0,
               via_graph=False, progress=None, keep=False):
     """Run the experiments; returns (rows, {(config, law): [Result, ...]} if keep, notes)."""
-    from .experiment import load_experiment
-    from .papers import load_papers
+    from rig.engines.experiment import load_experiment
+    from rig.studies.papers import load_papers
 
     papers = load_papers()
     run = runner(via_graph)
@@ -243,7 +243,7 @@ def cmd_reproduce(args) -> int:
         print("rig: error: --duration must be > 0", file=sys.stderr)
         return 2
     try:
-        from .batch import Influences
+        from rig.engines.batch import Influences
 
         influences = influences_of(args)
         Influences.of(influences)

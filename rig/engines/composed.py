@@ -1,6 +1,6 @@
 """The three rig nodes in one process under one executor, over real topics.
 
-``python -m rig.composed --ros-args --params-file FILE …`` (what ``rig run --composed``
+``python -m rig.engines.composed --ros-args --params-file FILE …`` (what ``rig run --composed``
 starts): the composition of robot_sim_node, encoder_node and controller_node that a
 ROS 2 component container would make, for faster lockstep runs.
 """
@@ -17,7 +17,7 @@ def build_nodes():
 
 
 def main(args=None):
-    from .ros_main import run_nodes
+    from rig.runtime.ros_main import run_nodes
 
     sys.exit(run_nodes(build_nodes, args))
 

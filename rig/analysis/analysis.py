@@ -34,7 +34,7 @@ Indices (per run, i.e. the window, and per segment)
   q_d − q of the true state, integrated with the trapezoidal rule over the samples (the
   piecewise-linear interpolant of ‖q̃‖², cut exactly at the window's ends).
   ``rule="riemann"`` gives instead the mean of ‖q̃_k‖² over the samples with t0 ≤ t_k
-  < t1 (a left Riemann sum, as :mod:`rig.metrics` computes from a batch run).
+  < t1 (a left Riemann sum, as :mod:`rig.analysis.metrics` computes from a batch run).
 - ``l2_last_1s_deg``: the same over the last second.
 - ``steady_error_deg``: the time mean of q̃ over the last 0.1 s, per joint.
 - ``settling_time_s``: per joint, the time from the start after which q stays within
@@ -64,8 +64,8 @@ import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from . import contract
-from .bag import BagError, open_bag
+from rig.base import contract
+from rig.bags.bag import BagError, open_bag
 
 SETTLING_BAND = 0.02
 SETTLING_FLOOR_DEG = 0.01
@@ -162,7 +162,7 @@ def _choose_controller(bag, controller: str | None) -> tuple[str, str]:
 
 
 def _robot_for(joint_names: list, name: str | None):
-    from .robots import ROBOTS, load_robot
+    from rig.base.robots import ROBOTS, load_robot
 
     if name:
         return load_robot(name)
@@ -768,7 +768,7 @@ def _error(exc) -> int:
 
 
 def cmd_analyze(args) -> int:
-    from .robots import ConfigError
+    from rig.base.robots import ConfigError
 
     try:
         run = load_run(args.bag, args.controller, args.robot)
@@ -791,7 +791,7 @@ def cmd_analyze(args) -> int:
 
 
 def cmd_compare(args) -> int:
-    from .robots import ConfigError
+    from rig.base.robots import ConfigError
 
     try:
         table = compare(args.bags, args.baseline, args.rule, args.controller)
@@ -805,7 +805,7 @@ def _common(p) -> None:
     p.add_argument("--controller", metavar="NODE", help="the controller to analyse (default: the only one, "
                    f"or /{contract.CONTROLLER_NODE})")
     p.add_argument("--rule", choices=RULES, default="trapezoid",
-                   help="integration of L²: trapezoid (default) or riemann (sample mean, as rig.metrics)")
+                   help="integration of L²: trapezoid (default) or riemann (sample mean, as rig.analysis.metrics)")
 
 
 def register(subparsers) -> None:
@@ -833,7 +833,7 @@ def register(subparsers) -> None:
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m rig.analysis")
+    p = argparse.ArgumentParser(prog="python -m rig.analysis.analysis")
     register(p.add_subparsers(dest="command", required=True))
     args = p.parse_args(argv)
     return args.func(args)

@@ -30,7 +30,7 @@ def run_nodes(nodes_factory, args=None) -> int:
     import rclpy
     from rclpy.executors import ExternalShutdownException
 
-    from .robots import ConfigError
+    from rig.base.robots import ConfigError
 
     rclpy.init(args=args)
     nodes = []
@@ -106,7 +106,7 @@ def declare_lockstep(node):
     """Declare ``mode`` and ``observers``; returns (lockstep?, observers, QoS for the rig topics)."""
     from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
 
-    from . import contract
+    from rig.base import contract
 
     mode = node.declare_parameter("mode", "realtime", ParameterDescriptor(
         description="realtime (wall timers) or lockstep (simulated time, one step per command)",
@@ -130,11 +130,11 @@ class Diagnostics:
     """
 
     def __init__(self, node, name: str, report, period_s: float = 1.0, meter=None):
-        """``meter``: a rig.timing.PeriodMeter whose values are added to every report."""
+        """``meter``: a rig.base.timing.PeriodMeter whose values are added to every report."""
         from diagnostic_msgs.msg import DiagnosticArray
         from rclpy.clock import Clock, ClockType
 
-        from . import contract
+        from rig.base import contract
 
         self.node, self.name, self.report, self.meter = node, name, report, meter
         self.pub = node.create_publisher(DiagnosticArray, contract.DIAGNOSTICS, 10)
@@ -157,7 +157,7 @@ class Diagnostics:
 
 
 def log_rejection(node, rejections, what: str, reason: str) -> None:
-    """Count a rejected input and log it, throttled by ``rejections`` (rig.guard.Rejections)."""
+    """Count a rejected input and log it, throttled by ``rejections`` (rig.base.guard.Rejections)."""
     import time
 
     if rejections.reject(reason, time.monotonic()):

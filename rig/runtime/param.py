@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import sys
 
-from .processes import apply_ros_env
+from rig.base.processes import apply_ros_env
 
 
 def register(sub) -> None:

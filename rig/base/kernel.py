@@ -669,7 +669,7 @@ def regulate(law, lam, K, target, limit, gkind, gcoef, q, qd, tau_out, raw_out):
 def run_loop(kind, c, fr, drive_limit, dt, substeps, q0, cpr, rad_per_count,
              law, lam, K, target, ctl_limit, gkind, gcoef, noise, n_samples,
              q_log, qd_log, counts_log, q_est_log, qd_est_log, tau_log, raw_log, applied_log, q, qd):
-    """The graph's order at every sample k, ``n_samples`` times (rig/batch.py):
+    """The graph's order at every sample k, ``n_samples`` times (rig/engines/batch.py):
 
     counts_k = quantize(q_k); (q̂_k, v̂_k) = estimate(counts_k); τ_k = regulate(q̂_k, v̂_k);
     plant_step(τ_k + noise_k). Logs are (N, n) arrays filled in place; ``q``, ``qd`` start at
@@ -761,6 +761,6 @@ def warm() -> float:
     return time.perf_counter() - t0
 
 
-if __name__ == "__main__":  # python -m rig.kernel: compile and cache (make does)
-    print(f"rig.kernel: {'compiled' if JIT else 'interpreted (no numba)'} entry points ready "
+if __name__ == "__main__":  # python -m rig.base.kernel: compile and cache (make does)
+    print(f"rig.base.kernel: {'compiled' if JIT else 'interpreted (no numba)'} entry points ready "
           f"in {warm():.1f} s")

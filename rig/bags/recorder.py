@@ -1,7 +1,7 @@
-"""The recorder: every rig topic into a rosbag2/MCAP bag (``rig record``, ``python -m rig.recorder``).
+"""The recorder: every rig topic into a rosbag2/MCAP bag (``rig record``, ``python -m rig.bags.recorder``).
 
 It subscribes with **raw** subscriptions (the CDR bytes as they arrived, never
-re-serialised) to the fixed topics of :mod:`rig.contract` (``/encoder/counts``,
+re-serialised) to the fixed topics of :mod:`rig.base.contract` (``/encoder/counts``,
 ``/joint_states``, ``/sim/joint_states``, ``/clock``), ``/parameter_events``,
 ``/rosout`` and the private topics of every controller (``…/torque_command``,
 ``…/torque_raw``, ``…/reference``, ``…/status`` of any node, found by graph discovery,
@@ -39,7 +39,7 @@ import time
 from datetime import datetime, timezone
 from pathlib import Path
 
-from . import contract
+from rig.base import contract
 
 NODE_NAME = "rig_recorder"
 #: metadata.yaml custom_data key: JSON {topic: messages the recorder's callbacks received}.
@@ -47,7 +47,7 @@ RECEIVED_KEY = "dd_rig.recorder_received"
 
 
 def received_counts(bag) -> dict | None:
-    """{topic: messages received} that the recorder stored in a bag's metadata (rig.bag.Bag),
+    """{topic: messages received} that the recorder stored in a bag's metadata (rig.bags.bag.Bag),
     or None for a bag written without it."""
     text = ((bag.metadata or {}).get("custom_data") or {}).get(RECEIVED_KEY)
     return json.loads(text) if text else None
@@ -86,7 +86,7 @@ def default_output(law: str = "record", root: str | Path = "bags") -> Path:
 # --------------------------------------------------------------------------------------
 
 def _qos_to_dict(q) -> dict:
-    from .bag import qos_dict
+    from rig.bags.bag import qos_dict
 
     def dur(d):
         ns = d.nanoseconds if hasattr(d, "nanoseconds") else int(d)
@@ -112,7 +112,7 @@ def make_recorder_node(output, topics=None, all_topics=False, use_sim_time=False
     from rclpy.parameter import Parameter
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-    from .bag import BagWriter
+    from rig.bags.bag import BagWriter
 
     class Recorder(Node):
         def __init__(self):
@@ -235,7 +235,7 @@ def record(output, topics=None, all_topics=False, use_sim_time=False, ros_args=N
     import rclpy
     from rclpy.executors import ExternalShutdownException
 
-    from .bag import BagError
+    from rig.bags.bag import BagError
 
     output = Path(output)
     rclpy.init(args=["rig_recorder", "--ros-args", *ros_args] if ros_args else None)
@@ -287,7 +287,7 @@ ESSENTIAL_TOPICS = (contract.TRUE_JOINT_STATES, contract.ENCODER_COUNTS, contrac
 def recorder_command(output_dir, topics=None, all_topics=False, use_sim_time=False, python=None,
                      status_file=None) -> list[str]:
     """The command line that runs the recorder as its own process."""
-    cmd = [python or sys.executable, "-m", "rig.recorder", "--output", str(output_dir)]
+    cmd = [python or sys.executable, "-m", "rig.bags.recorder", "--output", str(output_dir)]
     if topics:
         cmd += ["--topics", *topics]
     if all_topics:
@@ -302,7 +302,7 @@ def recorder_command(output_dir, topics=None, all_topics=False, use_sim_time=Fal
 
 def start_recorder_process(output_dir, env=None, topics=None, all_topics=False, use_sim_time=False,
                            ready_timeout_s=15.0, status_file=None, **popen_kwargs) -> subprocess.Popen:
-    """Start ``python -m rig.recorder --output DIR`` and return once it has subscribed.
+    """Start ``python -m rig.bags.recorder --output DIR`` and return once it has subscribed.
 
     Ready means the bag's ``.mcap`` file exists (the recorder creates it right after its
     subscriptions). Raises RuntimeError if the process ends or is not ready in time.
@@ -426,7 +426,7 @@ def register(subparsers) -> None:
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m rig.recorder", description="rig recorder process")
+    p = argparse.ArgumentParser(prog="python -m rig.bags.recorder", description="rig recorder process")
     _add_arguments(p)
     return _run(p.parse_args(argv))
 

@@ -10,14 +10,14 @@ from __future__ import annotations
 from pathlib import Path
 
 
-from .robots import ConfigError, read_yaml
+from rig.base.robots import ConfigError, read_yaml
 
-PACKAGED = Path(__file__).resolve().parent / "data" / "papers.yaml"
+PACKAGED = Path(__file__).resolve().parents[1] / "data" / "papers.yaml"
 
 
 def papers_path() -> Path:
     """Where the figures are read from (the shared reference first, else the packaged copy)."""
-    shared = Path(__file__).resolve().parent.parent.parent / "shared" / "reference" / "papers.yaml"
+    shared = Path(__file__).resolve().parents[3] / "shared" / "reference" / "papers.yaml"
     return shared if shared.is_file() else PACKAGED
 
 

@@ -851,7 +851,7 @@ def float64_array(values) -> dict:
 
 
 def write_result(result, path, start_ns: int = 0) -> str:
-    """Write a batch-engine run (:class:`rig.batch.Result`) as the bag a lockstep graph run records.
+    """Write a batch-engine run (:class:`rig.engines.batch.Result`) as the bag a lockstep graph run records.
 
     Per sample k (log time = header stamp = ``start_ns + k·T``): ``/clock``,
     ``/encoder/counts``, ``/sim/joint_states`` (q_k, q̇_k, effort = the torque applied
@@ -859,7 +859,7 @@ def write_result(result, path, start_ns: int = 0) -> str:
     controller's ``torque_command`` and ``torque_raw``; one ``status`` at k = 0; and a
     last ``/sim/joint_states`` with the state at t = N·T. Returns the bag path.
     """
-    from . import contract
+    from rig.base import contract
 
     ser = Serializer()
     T_ns = int(round(result.period_s * 1e9))

@@ -55,7 +55,7 @@ READINGS = ("friction", "gravity")
 
 
 def default_output() -> Path:
-    from .robots import config_dir
+    from rig.base.robots import config_dir
 
     return config_dir() / "calibration" / f"{ROBOT}.yaml"
 
@@ -128,8 +128,8 @@ class Problem:
     """Residuals of one reading, with the runs cached."""
 
     def __init__(self, reading, target2_weight, substeps=1, progress=None):
-        from .experiment import load_experiment
-        from .papers import load_papers, terneus_target
+        from rig.engines.experiment import load_experiment
+        from rig.studies.papers import load_papers, terneus_target
 
         self.reading = reading
         self.w2 = float(target2_weight)
@@ -152,7 +152,7 @@ class Problem:
         return plant_overrides(self.reading, x, self.base_friction)
 
     def simulate(self, x, exp=None, law="pd", substeps=None):
-        from .batch import run_experiment
+        from rig.engines.batch import run_experiment
 
         key = (tuple(float(v) for v in x), law, (exp or self.t1).path, substeps or self.substeps)
         if key not in self._cache:
@@ -311,7 +311,7 @@ def write_calibration(path, report) -> None:
                          for k, v in report["readings"].items() if k != report["chosen"]},
     }
     header = (
-        f"# Plant calibration of {ROBOT}, written by `rig calibrate` (rig/calibrate.py); do not edit by hand.\n"
+        f"# Plant calibration of {ROBOT}, written by `rig calibrate` (rig/studies/calibrate.py); do not edit by hand.\n"
         "# friction: the robot file's friction section to use; gravity_nm: the plant's TRUE gravity\n"
         "# coefficients [a, b] of g2 = a sin q2 + b sin(q2+q3), g3 = b sin(q2+q3) (robot_sim_node's\n"
         "# gravity_nm parameter; null = the printed one). The controller keeps compensating the\n"

@@ -10,7 +10,7 @@ controller's values (``law``, ``target_deg`` and every gain of
 :data:`controller_node.settings.GAIN_PARAMETERS`, with the defaults the controller node
 declares) and the plant's settings (``substeps``, ``friction_scale``, ``gravity_nm``).
 The batch engine and the launcher use it, so both read a file the way the nodes do.
-Every problem is a one-line :class:`rig.robots.ConfigError` naming the file and the key.
+Every problem is a one-line :class:`rig.base.robots.ConfigError` naming the file and the key.
 Pure Python (PyYAML, numpy); no ROS import.
 """
 
@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 
-from .robots import ROBOTS, ConfigError, config_dir, load_robot, read_yaml
+from rig.base.robots import ROBOTS, ConfigError, config_dir, load_robot, read_yaml
 
 CONTROLLER = "controller_node"
 PLANT = "robot_sim_node"
@@ -74,7 +74,7 @@ class Experiment:
     path : str
         The file it came from (``"<dict>"`` for an in-memory mapping).
     robot : dict
-        The robot file, as :func:`rig.robots.load_robot` returns it.
+        The robot file, as :func:`rig.base.robots.load_robot` returns it.
     controller : dict
         ``law``, ``target_deg`` and every gain ``<group>.<name>``: the values
         :func:`controller_node.settings.check` and ``regulator`` take.

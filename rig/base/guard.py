@@ -2,7 +2,7 @@
 
 Every node checks what it receives before it uses it; a message that fails is dropped
 (never integrated, never acted on) and counted by reason. The nodes report the counts
-on the diagnostics topic (``rig.contract.DIAGNOSTICS``) and in a throttled log.
+on the diagnostics topic (``rig.base.contract.DIAGNOSTICS``) and in a throttled log.
 
 * :func:`check_vector` — a float vector: length, finite, ``|x| <= bound`` per element.
 * :func:`check_counts` — an encoder reading: length, int32, and (given the previous

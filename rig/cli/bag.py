@@ -22,7 +22,7 @@ def _size(nbytes: int) -> str:
 
 def bag_info(path) -> dict:
     """Duration, start, end, message count and per topic type, count, mean frequency (JSON-ready)."""
-    from .bag import open_bag
+    from rig.bags.bag import open_bag
 
     bag = open_bag(path)
     first, last = {}, {}
@@ -70,7 +70,7 @@ def format_info(info: dict) -> str:
 
 
 def cmd_info(args) -> int:
-    from .bag import BagError
+    from rig.bags.bag import BagError
 
     try:
         info = bag_info(args.bag)
@@ -82,7 +82,7 @@ def cmd_info(args) -> int:
 
 
 def cmd_recover(args) -> int:
-    from .bag import BagError, recover
+    from rig.bags.bag import BagError, recover
 
     try:
         rep = recover(args.bag, keep_backup=not args.no_backup)

@@ -14,16 +14,16 @@ import sys
 
 #: Modules that add subcommands, in the order ``rig --help`` lists them.
 COMMAND_MODULES = (
-    "rig.launcher",   # run
-    "rig.param",      # param get|set
-    "rig.recorder",   # record
-    "rig.player",     # play
-    "rig.bag_cli",    # info, recover
-    "rig.analysis",   # analyze, compare
-    "rig.reproduce",  # reproduce
-    "rig.calibrate",  # calibrate
-    "rig.sweep",      # sweep
-    "rig.bench",      # bench
+    "rig.engines.launcher",   # run
+    "rig.runtime.param",      # param get|set
+    "rig.bags.recorder",   # record
+    "rig.bags.player",     # play
+    "rig.cli.bag",    # info, recover
+    "rig.analysis.analysis",   # analyze, compare
+    "rig.studies.reproduce",  # reproduce
+    "rig.studies.calibrate",  # calibrate
+    "rig.studies.sweep",      # sweep
+    "rig.studies.bench",      # bench
 )
 
 
@@ -37,7 +37,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
-    from .robots import ConfigError
+    from rig.base.robots import ConfigError
 
     args = build_parser().parse_args(argv)
     try:
