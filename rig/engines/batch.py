@@ -165,11 +165,9 @@ class Result:
 
     def to_bag(self, path) -> str:
         """Write the run as a rosbag2/MCAP bag of the graph's topics (via :mod:`rig.bags.bag`)."""
-        try:
-            from rig.bags import bag
-        except ImportError as exc:  # pragma: no cover - until rig/bags/bag.py lands
-            raise RuntimeError("rig.bags.bag is not available: cannot write a bag") from exc
-        return bag.write_result(self, path)
+        from rig.engines.batch_bag import write_result
+
+        return write_result(self, path)
 
 
 def run_experiment(config, law=None, target_deg=None, duration_s: float = 5.0, seed: int = 0,

@@ -128,7 +128,7 @@ def cmd_run(args) -> int:
 
 def plant_calibration(robot: dict, choice: str):
     """(plant overrides or None, calibration file or None) for ``--calibration``."""
-    from rig.studies.reproduce import calibration_for
+    from rig.engines.calibration import calibration_for
 
     overrides, path = calibration_for(robot["name"], choice)
     if overrides is None and choice not in ("none", "auto"):

@@ -26,6 +26,8 @@ import sys
 import time
 from pathlib import Path
 
+from rig.engines.calibration import calibration_for
+
 EXPERIMENTS = {
     "terneus": (("buap_45_45_90", ("he1", "he2", "he3", "pd")),
                 ("buap_135_70_110", ("he1", "he2", "he3", "pd"))),
@@ -78,25 +80,6 @@ def influences_of(args) -> dict:
         if value is not None:
             out[key] = value
     return out
-
-
-def calibration_for(robot_name: str, choice: str):
-    """(plant overrides or None, the file used or None) for one robot."""
-    from rig.engines.experiment import load_plant_overrides
-    from rig.base.robots import config_dir
-
-    if choice == "none":
-        return None, None
-    if choice == "auto":
-        path = config_dir() / "calibration" / f"{robot_name}.yaml"
-        if not path.is_file():
-            return None, None
-    else:
-        path = Path(choice)
-    ov = load_plant_overrides(path)
-    if ov["robot"] != robot_name:
-        return None, None
-    return ov, str(path)
 
 
 def runner(via_graph: bool):

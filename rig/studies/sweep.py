@@ -154,7 +154,7 @@ def load_spec(source) -> Spec:
 
     from rig.engines.batch import Influences
     from rig.engines.experiment import resolve
-    from rig.studies.reproduce import calibration_for
+    from rig.engines.calibration import calibration_for
     from rig.base.robots import read_yaml
 
     if isinstance(source, dict):
