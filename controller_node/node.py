@@ -29,7 +29,8 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 
 from rig.base import cdr, contract
-from rig.base.robots import ConfigError, load_robot
+from rig.base.robots import load_robot
+from rig.base.errors import ConfigError
 from rig.base.guard import Rejections, Watchdog, check_vector
 from rig.runtime.ros_main import Diagnostics, HoldUntilMatched, declare_lockstep, log_rejection, run_node
 from rig.base.timing import PeriodMeter

@@ -16,7 +16,8 @@ import yaml
 
 from rig.bags import bag as rbag
 from rig.base import contract
-from rig.bags.bag import BagError, BagWriter, Serializer, joint_state, open_bag, recover
+from rig.bags.bag import BagWriter, Serializer, joint_state, open_bag, recover
+from rig.base.errors import BagError
 
 T_NS = 2_500_000
 START_NS = 1_700_000_000_000_000_000

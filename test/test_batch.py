@@ -10,7 +10,8 @@ import yaml
 from rig.analysis import metrics
 from rig.engines.batch import Influences, run_experiment
 from rig.engines.experiment import load_experiment, load_plant_overrides
-from rig.base.robots import ConfigError, config_dir, load_robot
+from rig.base.robots import config_dir, load_robot
+from rig.base.errors import ConfigError
 
 SHORT = 0.25  # s: 100 samples
 

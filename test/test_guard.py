@@ -68,7 +68,8 @@ def test_watchdog_zero_timeout_is_off():
 import pytest  # noqa: E402
 
 from rig.engines.experiment import load_experiment  # noqa: E402
-from rig.base.robots import ConfigError  # noqa: E402
+from rig.base.errors import ConfigError  # noqa: E402
+from rig.base.errors import ConfigError
 
 
 @pytest.mark.parametrize("node,name,value,ok", [

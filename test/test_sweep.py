@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from rig.studies import sweep as sw
-from rig.base.robots import ConfigError
+from rig.base.errors import ConfigError
 
 BASE = {
     "experiments": ["buap_45_45_90"],

@@ -65,7 +65,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from rig.base import contract
-from rig.bags.bag import BagError, open_bag
+from rig.bags.bag import open_bag
+from rig.base.errors import BagError
 
 SETTLING_BAND = 0.02
 SETTLING_FLOOR_DEG = 0.01
@@ -768,7 +769,7 @@ def _error(exc) -> int:
 
 
 def cmd_analyze(args) -> int:
-    from rig.base.robots import ConfigError
+    from rig.base.errors import ConfigError
 
     try:
         run = load_run(args.bag, args.controller, args.robot)
@@ -791,7 +792,7 @@ def cmd_analyze(args) -> int:
 
 
 def cmd_compare(args) -> int:
-    from rig.base.robots import ConfigError
+    from rig.base.errors import ConfigError
 
     try:
         table = compare(args.bags, args.baseline, args.rule, args.controller)

@@ -38,6 +38,8 @@ from typing import Iterable, Iterator, NamedTuple
 
 import yaml
 
+from rig.base.errors import BagError
+
 #: rosbag2 metadata version written (Jazzy's).
 METADATA_VERSION = 9
 #: A chunk is closed once it spans this much log time (and on :meth:`BagWriter.flush`).
@@ -52,10 +54,6 @@ LIBRARY = "dd_rig.bag"
 #: rmw's "infinite" duration as rosbag2 writes it.
 INFINITE = {"sec": 9223372036, "nsec": 854775807}
 ZERO = {"sec": 0, "nsec": 0}
-
-
-class BagError(Exception):
-    """A bag that cannot be used as asked; ``str()`` is one line meant for the user."""
 
 
 # --------------------------------------------------------------------------------------

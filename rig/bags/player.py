@@ -45,7 +45,8 @@ def play(path, rate: float = 1.0, clock: bool = False, topics=None, loop: bool =
     import rclpy
     from rclpy.executors import ExternalShutdownException
 
-    from rig.bags.bag import BagError, open_bag
+    from rig.bags.bag import open_bag
+    from rig.base.errors import BagError
 
     if not rate > 0:
         print(f"rig: error: --rate must be > 0, got {rate}", file=sys.stderr)

@@ -235,7 +235,7 @@ def record(output, topics=None, all_topics=False, use_sim_time=False, ros_args=N
     import rclpy
     from rclpy.executors import ExternalShutdownException
 
-    from rig.bags.bag import BagError
+    from rig.base.errors import BagError
 
     output = Path(output)
     rclpy.init(args=["rig_recorder", "--ros-args", *ros_args] if ros_args else None)

@@ -15,15 +15,9 @@ from pathlib import Path
 
 import yaml
 
+from rig.base.errors import ConfigError
+
 ROBOTS = ("buap_3dof", "sanchez_2dof")
-
-
-class ConfigError(ValueError):
-    """A malformed configuration; ``str()`` is one line naming the file, the key and the problem."""
-
-    def __init__(self, path, key: str, problem: str):
-        self.path, self.key, self.problem = str(path), key, problem
-        super().__init__(f"{path}: {key}: {problem}")
 
 
 def read_yaml(path):

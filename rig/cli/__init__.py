@@ -37,7 +37,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
-    from rig.base.robots import ConfigError
+    from rig.base.errors import ConfigError
 
     args = build_parser().parse_args(argv)
     try:

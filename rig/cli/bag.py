@@ -70,7 +70,7 @@ def format_info(info: dict) -> str:
 
 
 def cmd_info(args) -> int:
-    from rig.bags.bag import BagError
+    from rig.base.errors import BagError
 
     try:
         info = bag_info(args.bag)
@@ -82,7 +82,8 @@ def cmd_info(args) -> int:
 
 
 def cmd_recover(args) -> int:
-    from rig.bags.bag import BagError, recover
+    from rig.bags.bag import recover
+    from rig.base.errors import BagError
 
     try:
         rep = recover(args.bag, keep_backup=not args.no_backup)

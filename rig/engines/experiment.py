@@ -23,7 +23,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 
-from rig.base.robots import ROBOTS, ConfigError, config_dir, load_robot, read_yaml
+from rig.base.robots import ROBOTS, config_dir, load_robot, read_yaml
+from rig.base.errors import ConfigError
 
 CONTROLLER = "controller_node"
 PLANT = "robot_sim_node"

@@ -27,7 +27,7 @@ from pathlib import Path
 
 from rig.base import contract
 from rig.base.processes import apply_ros_env, executable, pick_domain_id, ros_env, start, stop
-from rig.base.robots import ConfigError
+from rig.base.errors import ConfigError
 
 DEFAULT_CONFIG = "buap_45_45_90.yaml"
 NODES = (contract.PLANT_NODE, contract.ESTIMATOR_NODE, contract.CONTROLLER_NODE)

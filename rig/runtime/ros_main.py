@@ -30,7 +30,7 @@ def run_nodes(nodes_factory, args=None) -> int:
     import rclpy
     from rclpy.executors import ExternalShutdownException
 
-    from rig.base.robots import ConfigError
+    from rig.base.errors import ConfigError
 
     rclpy.init(args=args)
     nodes = []

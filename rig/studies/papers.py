@@ -10,7 +10,8 @@ from __future__ import annotations
 from pathlib import Path
 
 
-from rig.base.robots import ConfigError, read_yaml
+from rig.base.robots import read_yaml
+from rig.base.errors import ConfigError
 
 PACKAGED = Path(__file__).resolve().parents[1] / "data" / "papers.yaml"
 

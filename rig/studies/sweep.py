@@ -40,7 +40,7 @@ import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-from rig.base.robots import ConfigError
+from rig.base.errors import ConfigError
 
 #: Top-level keys of a spec.
 SPEC_KEYS = ("name", "robot", "experiments", "laws", "targets", "duration_s", "calibration", "substeps",
