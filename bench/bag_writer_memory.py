@@ -17,7 +17,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from rig import cdr  # noqa: E402
+from rig.base import cdr  # noqa: E402
 from rig.bags.bag import BagWriter  # noqa: E402
 
 

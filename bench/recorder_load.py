@@ -34,7 +34,7 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from rig import contract  # noqa: E402
+from rig.base import contract  # noqa: E402
 from rig.base.processes import executable, pick_domain_id, ros_env, rss_kb, start, stop  # noqa: E402
 from rig.base.robots import config_dir  # noqa: E402
 

@@ -307,7 +307,7 @@ def test_reader_and_writer_need_no_rclpy(ours):
         "            raise ModuleNotFoundError(name)\n"
         "sys.meta_path.insert(0, B())\n"
         "from rig.bags.bag import open_bag\n"
-        "from rig import bag_cli\n"
+        "from rig.cli import bag as bag_cli\n"
         f"b = open_bag({str(path)!r})\n"
         "print(sum(1 for _ in b.messages(decode=True)), bag_cli.bag_info(b.path)['message_count'])\n"
     )
