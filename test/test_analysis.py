@@ -1,8 +1,10 @@
-"""rig.analysis.analysis on synthetic bags whose indices are known in closed form.
+"""rig.analysis (and ``rig analyze``/``rig compare``) on synthetic bags whose indices are known.
 
 The synthetic run: 20 samples at rest at home (zero effort), then from t = 0 the error
 of joint j decays as A_j exp(−t/τ_j) with A = q_d (the arm starts at q = 0), sampled at
-400 Hz with exact header stamps and jittered log times.
+400 Hz with exact header stamps and jittered log times. The default rule (riemann) is
+checked against the sample means restated here, the trapezoid rule against the closed
+forms of the integrals; a batch run's bag against the batch summary.
 """
 
 from __future__ import annotations
@@ -13,16 +15,21 @@ import math
 import numpy as np
 import pytest
 
-from rig.analysis import analysis
-from rig.base import contract
+from rig import analysis
+from rig.analysis import metrics
 from rig.bags import bag as rbag
 from rig.bags.bag import BagWriter, Serializer, joint_state
+from rig.base import contract
+from rig.base.robots import load_robot
+from rig.cli import analyze as analyze_cli
+from rig.engines.batch import run_experiment
 
 T = 0.0025
 T_NS = 2_500_000
 BASE_NS = 1_000 * 1_000_000_000
-NAMES = ["base", "shoulder", "elbow"]
-LIMITS = np.array([15.0, 50.0, 4.0])
+ROBOT = load_robot("buap_3dof")
+NAMES = list(ROBOT["joint_names"])
+LIMITS = np.array(ROBOT["torque_limit_nm"])
 QD = np.array([45.0, 45.0, 90.0])
 TAU_S = np.array([1.5, 2.0, 3.0])
 DURATION = 5.0
@@ -37,7 +44,10 @@ def status(law, target):
     return json.dumps({"law": law, "target_deg": list(map(float, target)), "gains": {"kp": [1.0, 2.0, 3.0]}})
 
 
-def synthetic(n_active=int(round(DURATION / T))):
+N_ACTIVE = round(DURATION / T)
+
+
+def synthetic(n_active=N_ACTIVE):
     """Per-sample arrays of the synthetic run: k = 0 is t = 0 (the last rest sample)."""
     k = np.arange(-REST + 1, n_active + 1)       # the rest samples are k <= 0
     t = np.maximum(k, 0) * T
@@ -111,6 +121,19 @@ def closed_mean_error(a, b):
     return QD * TAU_S * (np.exp(-a / TAU_S) - np.exp(-b / TAU_S)) / (b - a)
 
 
+def sampled_error(a, b):
+    """q̃ of the synthetic samples with a ≤ t_k < b (the riemann rule's samples), shape (K, 3)."""
+    k, q, _, _ = synthetic()
+    t = np.maximum(k, 0) * T
+    sel = (k >= 0) & (t >= a - 1e-9) & (t < b - 1e-9)
+    return QD[None, :] - q[sel]
+
+
+def sampled_l2(a, b):
+    """L² by the definition: sqrt of the sample mean of ‖q̃_k‖² over a ≤ t_k < b."""
+    return math.sqrt(np.mean(np.sum(sampled_error(a, b) ** 2, axis=1)))
+
+
 @pytest.fixture(scope="module")
 def bag_path(tmp_path_factory):
     return write_synthetic(tmp_path_factory.mktemp("an") / "synthetic")
@@ -121,17 +144,28 @@ def result(bag_path):
     return analysis.analyze(bag_path)
 
 
-def test_l2_matches_the_integral(result):
+def test_l2_is_the_sample_mean(result):
+    assert result["rule"] == metrics.RIEMANN
     assert result["window_s"] == [0.0, pytest.approx(DURATION)]
     assert result["time_source"] == "header.stamp"
-    assert result["l2_deg"] == pytest.approx(closed_l2(0.0, DURATION), rel=1e-6)
-    assert result["l2_last_1s_deg"] == pytest.approx(closed_l2(DURATION - 1, DURATION), rel=1e-6)
-    np.testing.assert_allclose(result["steady_error_deg"], closed_mean_error(DURATION - 0.1, DURATION), rtol=1e-6)
+    assert result["l2_deg"] == pytest.approx(sampled_l2(0.0, DURATION), rel=1e-12)
+    assert result["l2_last_1s_deg"] == pytest.approx(sampled_l2(DURATION - 1, DURATION), rel=1e-12)
+    np.testing.assert_allclose(result["steady_error_deg"], sampled_error(DURATION - 0.1, DURATION).mean(axis=0),
+                               rtol=1e-12)
+    assert len(sampled_error(DURATION - 0.1, DURATION)) == round(metrics.STEADY_TAIL_S / T)
+    # The sample mean is a Riemann sum of the integral: they differ by O(T).
+    assert result["l2_deg"] == pytest.approx(closed_l2(0.0, DURATION), rel=T)
+
+
+def test_trapezoid_rule_matches_the_integral(bag_path):
+    r = analysis.analyze(bag_path, rule=metrics.TRAPEZOID)
+    assert r["l2_deg"] == pytest.approx(closed_l2(0.0, DURATION), rel=1e-6)
+    assert r["l2_last_1s_deg"] == pytest.approx(closed_l2(DURATION - 1, DURATION), rel=1e-6)
+    np.testing.assert_allclose(r["steady_error_deg"], closed_mean_error(DURATION - 0.1, DURATION), rtol=1e-6)
 
 
 def test_the_other_indices(result):
     # Settling (±2 % of the step to the final value): closed form, to one sample.
-    k, q, _, _ = synthetic()
     t_fin = DURATION
     q_final = QD - closed_mean_error(t_fin - 0.1, t_fin)
     band = 0.02 * q_final
@@ -139,7 +173,7 @@ def test_the_other_indices(result):
     np.testing.assert_allclose(result["settling_time_s"], t_settle, atol=T)
     assert result["overshoot_pct"] == [0.0, 0.0, 0.0] and result["overshoot_deg"] == [0.0, 0.0, 0.0]
     np.testing.assert_allclose(result["peak_torque_nm"], np.where(SAT_SAMPLES > 0, LIMITS, 0.5 * LIMITS))
-    n = int(round(DURATION / T)) + 1
+    n = N_ACTIVE + 1
     np.testing.assert_allclose(result["saturation_fraction"], SAT_SAMPLES / n)
     assert result["samples"] == n
     sp = result["sample_period"][f"{contract.TRUE_JOINT_STATES} (header.stamp)"]
@@ -160,18 +194,19 @@ def test_required_json_keys(result):
     json.dumps(result)  # JSON-ready
 
 
-def test_riemann_rule_is_the_sample_mean(bag_path):
-    r = analysis.analyze(bag_path, rule="riemann")
-    k, q, _, _ = synthetic()
-    e = QD[None, :] - q[k >= 0]
-    t = k[k >= 0] * T
-    sel = t < DURATION - 1e-12
-    assert r["l2_deg"] == pytest.approx(math.sqrt(np.mean(np.sum(e[sel] ** 2, axis=1))), rel=1e-12)
+def test_both_rules_are_the_one_function(bag_path, result):
+    run = analysis.load_run(bag_path)
+    for rule in metrics.RULES:
+        r = result if rule == metrics.RIEMANN else analysis.analyze(bag_path, rule=rule)
+        assert r["l2_deg"] == metrics.l2_deg(run.error_deg, run.t, 0.0, run.t[-1], rule)
 
 
 def test_window(bag_path):
     r = analysis.analyze(bag_path, window=(1.0, 3.0))
     assert r["window_s"] == [pytest.approx(1.0), pytest.approx(3.0)]
+    assert r["l2_deg"] == pytest.approx(sampled_l2(1.0, 3.0), rel=1e-12)
+    assert r["l2_last_1s_deg"] == pytest.approx(sampled_l2(2.0, 3.0), rel=1e-12)
+    r = analysis.analyze(bag_path, window=(1.0, 3.0), rule=metrics.TRAPEZOID)
     assert r["l2_deg"] == pytest.approx(closed_l2(1.0, 3.0), rel=1e-6)
     assert r["l2_last_1s_deg"] == pytest.approx(closed_l2(2.0, 3.0), rel=1e-6)
     with pytest.raises(analysis.AnalysisError, match="holds 0 samples"):
@@ -194,7 +229,7 @@ def test_switches_and_segments(tmp_path):
     target2 = [30.0, 45.0, 90.0]
     path = write_synthetic(tmp_path / "switch", events=[
         (-0.2, "he1", QD), (1.0004, "pd", QD), (3.0004, "pd", target2), (3.5, "pd", target2)])
-    r = analysis.analyze(path)
+    r = analysis.analyze(path, rule=metrics.TRAPEZOID)
     assert r["law"] == "he1→pd"
     assert [(s["from"], s["to"], s["changed"]) for s in r["switches"]] == [
         ("he1", "pd", ["law"]), ("pd", "pd", ["target_deg"])]
@@ -244,7 +279,7 @@ def _run_cli(capsys, *argv):
 
     p = argparse.ArgumentParser(prog="rig")
     sub = p.add_subparsers(dest="command", required=True)
-    analysis.register(sub)
+    analyze_cli.register(sub)
     bag_cli.register(sub)
     args = p.parse_args(list(map(str, argv)))
     code = args.func(args)
@@ -253,14 +288,16 @@ def _run_cli(capsys, *argv):
 
 
 def test_cli_analyze_json_and_report(capsys, bag_path, tmp_path):
-    code, out, err = _run_cli(capsys, "analyze", bag_path, "--json", "--csv", tmp_path / "x.csv",
+    code, out, _err = _run_cli(capsys, "analyze", bag_path, "--json", "--csv", tmp_path / "x.csv",
                               "--plots", tmp_path / "p")
     assert code == 0
     r = json.loads(out)
-    assert r["l2_deg"] == pytest.approx(closed_l2(0.0, DURATION), rel=1e-6)
-    code, out, err = _run_cli(capsys, "analyze", bag_path)
+    assert r["l2_deg"] == pytest.approx(sampled_l2(0.0, DURATION), rel=1e-12)
+    code, out, _err = _run_cli(capsys, "analyze", bag_path, "--json", "--rule", "trapezoid")
+    assert code == 0 and json.loads(out)["l2_deg"] == pytest.approx(closed_l2(0.0, DURATION), rel=1e-6)
+    code, out, _err = _run_cli(capsys, "analyze", bag_path)
     assert code == 0 and "L²[q̃]" in out
-    code, out, err = _run_cli(capsys, "compare", bag_path, bag_path, "--json")
+    code, out, _err = _run_cli(capsys, "compare", bag_path, bag_path, "--json")
     assert code == 0 and len(json.loads(out)["rows"]) == 2
 
 
@@ -290,7 +327,46 @@ def test_cli_bad_input_is_one_line_exit_2(capsys, tmp_path, bag_path):
         (["info", cut], "rig recover"),
     ]
     for argv, needle in cases:
-        code, out, err = _run_cli(capsys, *argv)
+        code, _out, err = _run_cli(capsys, *argv)
         assert code == 2, argv
         lines = err.strip().splitlines()
         assert len(lines) == 1 and lines[0].startswith("rig: error:") and needle in lines[0], (argv, err)
+
+
+# -- one L² for every summary ---------------------------------------------------------------
+
+@pytest.mark.parametrize("law", ["he1", "pd"])
+def test_analyze_of_a_batch_bag_equals_the_batch_summary(tmp_path, law):
+    """``rig analyze`` of a batch run's bag and the batch summary: the same samples, the same numbers."""
+    config = "buap_45_45_90"
+    duration_s = metrics.TRANSIENT_WINDOW_S[1]
+    r = run_experiment(config, law=law, duration_s=duration_s)
+    summary = r.summary()
+    path = r.to_bag(tmp_path / "batch")
+    whole = analysis.analyze(path)
+    assert whole["window_s"] == [0.0, duration_s] and whole["law"] == law
+    assert whole["l2_deg"] == summary["l2_0_5_deg"]
+    assert whole["steady_error_deg"] == summary["steady_error_deg"]
+    stationary = analysis.analyze(path, window=metrics.STATIONARY_WINDOW_S)
+    assert stationary["l2_deg"] == summary["l2_4_5_deg"]
+    assert whole["l2_last_1s_deg"] == summary["l2_4_5_deg"]
+
+
+def test_uniform_and_timed_samples_are_one_definition():
+    """A period T and the sample times k·T select the same samples and give the same bits."""
+    r = run_experiment("buap_45_45_90", law="he2", duration_s=1.0)
+    e = r.error_deg
+    t_end = r.n_samples * r.period_s
+    timed = np.append(r.t, t_end)                       # the final state closes the run
+    e_timed = np.vstack([e, r.target_deg - np.degrees(r.q_final)])
+    for t0, t1 in ((0.0, 1.0), (0.5, 1.0), (0.25, 0.75)):
+        assert metrics.l2_deg(e, r.period_s, t0, t1) == metrics.l2_deg(e_timed, timed, t0, t1)
+    assert np.array_equal(metrics.steady_error_deg(e, r.period_s), metrics.steady_error_deg(e_timed, timed))
+    # the restatement: the mean of the last 0.1 s of samples, and of ‖q̃‖² over [t0, t1)
+    k = round(metrics.STEADY_TAIL_S / r.period_s)
+    np.testing.assert_allclose(metrics.steady_error_deg(e, r.period_s), e[-k:].mean(axis=0), rtol=1e-15)
+    k0, k1 = round(0.25 / r.period_s), round(0.75 / r.period_s)
+    assert metrics.l2_deg(e, r.period_s, 0.25, 0.75) == pytest.approx(
+        math.sqrt(np.mean(np.sum(e[k0:k1] ** 2, axis=1))), rel=1e-15)
+    with pytest.raises(ValueError, match="holds no sample"):
+        metrics.l2_deg(e, r.period_s, *metrics.STATIONARY_WINDOW_S)

@@ -73,7 +73,7 @@ def test_killed_controller_ends_rig_run_non_zero_naming_it_and_keeps_the_bag(gra
     assert "controller_node was killed by signal 9" in err, err
     assert (bag / "metadata.yaml").exists(), err
     assert "bag of the run so far is kept" in err
-    from rig.analysis.analysis import analyze
+    from rig.analysis import analyze
 
     assert analyze(bag)["topics"][contract.TRUE_JOINT_STATES] > 200
     for name in (contract.PLANT_NODE, contract.ESTIMATOR_NODE, "rig"):

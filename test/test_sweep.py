@@ -288,7 +288,7 @@ def test_nan_and_engine_errors_are_rows_not_gaps(tmp_path, monkeypatch):
 # -- the command -----------------------------------------------------------------------------------
 
 def test_the_command_writes_table_csv_plots_and_bags(tmp_path, capsys):
-    from rig.analysis.analysis import analyze
+    from rig.analysis import analyze
     from rig.cli import main
 
     spec = tmp_path / "he1.yaml"

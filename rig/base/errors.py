@@ -6,7 +6,7 @@ and exits with code 2 (a malformed input the user can fix).
 
 from __future__ import annotations
 
-__all__ = ["RigError", "ConfigError", "BagError"]
+__all__ = ["AnalysisError", "BagError", "ConfigError", "RigError"]
 
 
 class RigError(Exception):
@@ -23,3 +23,7 @@ class ConfigError(RigError, ValueError):
 
 class BagError(RigError):
     """A bag that cannot be used as asked."""
+
+
+class AnalysisError(BagError):
+    """A bag that lacks what an index needs (``rig analyze``); ``str()`` is one line naming the topic."""

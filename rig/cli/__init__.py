@@ -19,7 +19,7 @@ COMMAND_MODULES = (
     "rig.bags.recorder",   # record
     "rig.bags.player",     # play
     "rig.cli.bag",    # info, recover
-    "rig.analysis.analysis",   # analyze, compare
+    "rig.cli.analyze",        # analyze, compare
     "rig.studies.reproduce",  # reproduce
     "rig.studies.calibrate",  # calibrate
     "rig.studies.sweep",      # sweep

@@ -110,7 +110,7 @@ def cmd_run(args) -> int:
         summary["domain_id"] = args.domain_id
     summary["calibration"] = calibration
     if bag_dir is not None:
-        from rig.analysis.analysis import analyze
+        from rig.analysis import analyze
 
         summary["bag"] = str(bag_dir)
         summary["analysis"] = analyze(bag_dir)
@@ -119,7 +119,7 @@ def cmd_run(args) -> int:
     else:
         print_summary(summary, robot)
         if bag_dir is not None:
-            from rig.analysis.analysis import format_report
+            from rig.analysis import format_report
 
             print()
             print(format_report(summary["analysis"]))
