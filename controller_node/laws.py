@@ -1,7 +1,8 @@
-"""The regulators of the papers, as pure functions of the measured state. Pure numpy.
+"""The regulators of the papers: f, ψ, every law and its saturation, as one compiled kernel.
 
 All laws act on q̃ = q_d − q and q̇ elementwise and end in the actuator saturation
-τ = clip(τ_raw, −τ_max, τ_max) (Table I) before anything leaves the controller.
+τ = clip(τ_raw, −τ_max, τ_max) (Table I, :func:`rig.base.saturation.saturate`) before
+anything leaves the controller.
 
 =============  =======================================================  ==================
 law            τ_raw                                                    paper
@@ -12,107 +13,47 @@ law            τ_raw                                                    paper
 ``psi``        Kp ψ(q̃) − Kv ψ(q̇) + ĝ(q)       (q̃ in rad, q̇ in rad/s)  000 eqs. (17)–(18)
 =============  =======================================================  ==================
 
-ĝ is the controller's own nominal gravity model (:mod:`gravity`), not the plant's.
+(docs/model.md §2 and §3.) ĝ is the controller's own nominal gravity model, passed as data
+(:class:`rig.base.gravity.Gravity`), not the plant's. :func:`regulate` is the one
+implementation (the controller node through :class:`Regulator`, and the batch engine's
+loop); the readable numpy forms are test oracles (``test/oracles/laws.py``).
 """
 
 from __future__ import annotations
 
+import math
+from enum import IntEnum
+
 import numpy as np
 
-from rig.base import kernel
-
-LAWS = tuple(kernel.LAW_IDS)
-#: λ [1/deg] of each HE law (rig.base.kernel.LAW_IDS holds it).
-HE_LAMBDA_PER_DEG = {law: lam for law, (law_id, lam) in kernel.LAW_IDS.items() if law_id == 2}
-_DEG = kernel.DEG_PER_RAD
-#: Beyond this |x|, f(x) = ±1 and ψ(x) = ±√2 to double precision.
-_F_SAT = kernel.F_SAT
+from rig.base.gravity import BUAP_3DOF, Gravity, buap_gravity, sanchez_gravity
+from rig.base.jit import jit_noalloc
+from rig.base.saturation import saturate
 
 
-def he_f(x):
-    """The hyperbolic–exponential saturation of paper 003, elementwise.
+class LawId(IntEnum):
+    """The kernel's law ids."""
 
-    f(x) = sinh x (1 − e^{−cosh x}) / (cosh x + e^{−cosh x}) = d/dx ln(cosh x + e^{−cosh x})
-
-    Odd, strictly increasing, f(0) = 0, f′(0) = tanh(½), f(±∞) = ±1. Overflow-safe:
-    f(x) = sign(x) for |x| > 20 (the difference is below double precision there).
-
-    Parameters
-    ----------
-    x : array_like, any shape (dimensionless)
-
-    Returns
-    -------
-    ndarray, same shape, in (−1, 1)
-    """
-    x = np.asarray(x, dtype=float)
-    xc = np.clip(x, -_F_SAT, _F_SAT)
-    ch = np.cosh(xc)
-    e = np.exp(-ch)
-    val = np.sinh(xc) * (1.0 - e) / (ch + e)
-    return np.where(np.abs(x) > _F_SAT, np.sign(x), val)
+    PD = 0
+    PD_NOCOMP = 1
+    HE = 2
+    PSI = 3
 
 
-def psi(x):
-    """The tanh-type function of paper 000, elementwise.
+class GainRow(IntEnum):
+    """Rows of the kernel's gain array ``K``, shape (3, n) (unused rows zero)."""
 
-    ψ(x) = tanh(x) √(2 cosh² x − 1) / cosh x = tanh(x) √(2 − sech² x)
-
-    Odd, ψ′(0) = 1, ψ(±∞) = ±√2; written with sech so that it never overflows.
-
-    Parameters
-    ----------
-    x : array_like, any shape (rad or rad/s, as the law uses it)
-
-    Returns
-    -------
-    ndarray, same shape, in (−√2, √2)
-    """
-    x = np.asarray(x, dtype=float)
-    sech = 1.0 / np.cosh(np.clip(x, -_F_SAT, _F_SAT))
-    return np.tanh(x) * np.sqrt(2.0 - sech * sech)
+    KP = 0     # Kp: N·m/deg (pd), N·m (he, psi)
+    KV = 1     # Kv: N·m·s/deg (pd), N·m (he, psi)
+    ALPHA = 2  # α [s/deg] (he)
 
 
-def saturate(tau_nm, limit_nm):
-    """Actuator saturation clip(τ, −τ_max, τ_max), shape (n,) [N·m]."""
-    return np.clip(tau_nm, -np.asarray(limit_nm), np.asarray(limit_nm))
-
-
-def control_torque(law: str, gains: dict, q_d_rad, q_rad, qd_rad_per_s, gravity_nm):
-    """τ_raw of one law, before saturation.
-
-    Parameters
-    ----------
-    law : str
-        One of :data:`LAWS`.
-    gains : dict
-        The law's gains, arrays of shape (n,):
-        ``pd``/``pd_nocomp``: ``kp_nm_per_deg``, ``kv_nms_per_deg``;
-        ``he1..3``: ``kp_nm``, ``kv_nm``, ``alpha_s_per_deg`` (λ from the law's name);
-        ``psi``: ``kp_nm``, ``kv_nm``.
-    q_d_rad, q_rad, qd_rad_per_s : ndarray, shape (n,)
-        Target, measured angle [rad] and measured velocity [rad/s].
-    gravity_nm : ndarray, shape (n,)
-        ĝ(q) of the controller's nominal model [N·m].
-
-    Returns
-    -------
-    ndarray, shape (n,)
-        τ_raw [N·m].
-    """
-    e_rad = q_d_rad - q_rad
-    if law in ("pd", "pd_nocomp"):
-        tau = gains["kp_nm_per_deg"] * (e_rad * _DEG) - gains["kv_nms_per_deg"] * (qd_rad_per_s * _DEG)
-        return tau if law == "pd_nocomp" else tau + gravity_nm
-    if law in HE_LAMBDA_PER_DEG:
-        lam = HE_LAMBDA_PER_DEG[law]
-        return (gains["kp_nm"] * he_f(lam * e_rad * _DEG)
-                - gains["kv_nm"] * he_f(gains["alpha_s_per_deg"] * qd_rad_per_s * _DEG) + gravity_nm)
-    if law == "psi":
-        return gains["kp_nm"] * psi(e_rad) - gains["kv_nm"] * psi(qd_rad_per_s) + gravity_nm
-    raise ValueError(f"unknown law {law!r} (known: {', '.join(LAWS)})")
-
-
+#: law name → (law id, λ [1/deg]).
+LAW_IDS = {"pd": (LawId.PD, 0.0), "pd_nocomp": (LawId.PD_NOCOMP, 0.0), "he1": (LawId.HE, 1.0),
+           "he2": (LawId.HE, 2.0), "he3": (LawId.HE, 3.0), "psi": (LawId.PSI, 0.0)}
+LAWS = tuple(LAW_IDS)
+#: λ [1/deg] of each HE law.
+HE_LAMBDA_PER_DEG = {law: lam for law, (law_id, lam) in LAW_IDS.items() if law_id == LawId.HE}
 #: The gain names each law reads (the controller node's parameters are ``<group>.<name>``).
 GAIN_KEYS = {
     "pd": ("pd", ("kp_nm_per_deg", "kv_nms_per_deg")),
@@ -122,6 +63,84 @@ GAIN_KEYS = {
     "he3": ("he3", ("kp_nm", "kv_nm", "alpha_s_per_deg")),
     "psi": ("psi", ("kp_nm", "kv_nm")),
 }
+#: gain name → its row of ``K``.
+GAIN_ROWS = {"kp_nm_per_deg": GainRow.KP, "kv_nms_per_deg": GainRow.KV, "kp_nm": GainRow.KP,
+             "kv_nm": GainRow.KV, "alpha_s_per_deg": GainRow.ALPHA}
+
+DEG_PER_RAD = 180.0 / math.pi
+#: Beyond this |x|, f(x) = ±1 and ψ(x) = ±√2 to double precision.
+F_SAT = 20.0
+
+
+@jit_noalloc
+def he_f(x):
+    """The hyperbolic–exponential saturation of paper 003 (docs/model.md §2), one float.
+
+    f(x) = sinh x (1 − e^{−cosh x}) / (cosh x + e^{−cosh x}) = d/dx ln(cosh x + e^{−cosh x}):
+    odd, strictly increasing, f(0) = 0, f′(0) = tanh ½, f(±∞) = ±1; ±1 for |x| > :data:`F_SAT`
+    (overflow-safe; the difference is below double precision there).
+    """
+    if abs(x) > F_SAT:
+        return 1.0 if x > 0 else -1.0
+    ch = math.cosh(x)
+    e = math.exp(-ch)
+    return math.sinh(x) * (1.0 - e) / (ch + e)
+
+
+@jit_noalloc
+def psi(x):
+    """ψ(x) = tanh(x) √(2 cosh² x − 1) / cosh x = tanh(x) √(2 − sech² x) of one float (docs/model.md §3).
+
+    Odd, ψ′(0) = 1, ψ(±∞) = ±√2; written with sech of the clipped argument so that it never overflows.
+    """
+    sech = 1.0 / math.cosh(min(max(x, -F_SAT), F_SAT))
+    return math.tanh(x) * math.sqrt(2.0 - sech * sech)
+
+
+@jit_noalloc
+def regulate(law, lam, K, target, limit, gkind, gcoef, q, qd, tau_out, raw_out):
+    """τ_raw and τ = clip(τ_raw, −limit, limit) [N·m] of one law (module docstring's table).
+
+    Parameters
+    ----------
+    law : int
+        :class:`LawId`.
+    lam : float
+        λ [1/deg] of an HE law (unused otherwise).
+    K : ndarray, shape (3, n)
+        Gains by :class:`GainRow`.
+    target, q : ndarray, shape (n,)
+        q_d and the measured angle [rad]; q̃ = q_d − q.
+    limit : ndarray, shape (n,)
+        τ_max [N·m].
+    gkind : int
+        ĝ's kind (:data:`rig.base.gravity.MODEL_KINDS`).
+    gcoef : ndarray, shape (2,) or (1,)
+        ĝ's coefficients [N·m] (:func:`rig.base.gravity.buap_gravity`, ``sanchez_gravity``).
+    qd : ndarray, shape (n,)
+        Measured velocity [rad/s].
+    tau_out, raw_out : ndarray, shape (n,)
+        Receive τ and τ_raw [N·m].
+    """
+    n = q.shape[0]
+    for i in range(n):
+        e = target[i] - q[i]
+        v = qd[i]
+        if law == LawId.PD or law == LawId.PD_NOCOMP:
+            raw_out[i] = K[GainRow.KP, i] * (e * DEG_PER_RAD) - K[GainRow.KV, i] * (v * DEG_PER_RAD)
+        elif law == LawId.HE:
+            raw_out[i] = (K[GainRow.KP, i] * he_f(lam * e * DEG_PER_RAD)
+                          - K[GainRow.KV, i] * he_f(K[GainRow.ALPHA, i] * v * DEG_PER_RAD))
+        else:
+            raw_out[i] = K[GainRow.KP, i] * psi(e) - K[GainRow.KV, i] * psi(v)
+    if law != LawId.PD_NOCOMP:
+        if gkind == BUAP_3DOF:
+            g2, g3 = buap_gravity(gcoef[0], gcoef[1], math.sin(q[1]), math.sin(q[1] + q[2]))
+            raw_out[1] = raw_out[1] + g2
+            raw_out[2] = raw_out[2] + g3
+        else:
+            raw_out[1] = raw_out[1] + sanchez_gravity(gcoef[0], math.sin(q[1]))
+    saturate(raw_out, limit, tau_out)
 
 
 class Regulator:
@@ -132,53 +151,39 @@ class Regulator:
     law : str
         One of :data:`LAWS`.
     gains : dict of str → array_like, shape (n,)
-        As :func:`control_torque` reads them.
+        The law's gains by the names :data:`GAIN_KEYS` lists.
     target_rad : array_like, shape (n,)
     torque_limit_nm : array_like, shape (n,)
-    gravity : callable
-        ĝ(q) → ndarray (n,), the controller's nominal model.
+    gravity : rig.base.gravity.Gravity
+        ĝ, the controller's nominal model.
     """
 
-    def __init__(self, law, gains, target_rad, torque_limit_nm, gravity):
+    def __init__(self, law, gains, target_rad, torque_limit_nm, gravity: Gravity):
         if law not in LAWS:
             raise ValueError(f"unknown law {law!r} (known: {', '.join(LAWS)})")
+        if not isinstance(gravity, Gravity):
+            raise TypeError(f"gravity must be a rig.base.gravity.Gravity, got {type(gravity).__name__}")
         self.law = law
         self.gains = {k: np.asarray(v, dtype=float) for k, v in gains.items()}
         self.target_rad = np.asarray(target_rad, dtype=float)
         self.torque_limit_nm = np.asarray(torque_limit_nm, dtype=float)
         self.gravity = gravity
-        # The kernel's form of the law (rig.base.kernel.regulate).
-        self._law_id, self._lam = kernel.LAW_IDS[law]
-        group_keys = GAIN_KEYS[law][1]
-        n = len(self.target_rad)
-        self._K = np.zeros((3, n))
-        for row, key in enumerate(group_keys):
-            self._K[row] = self.gains[key]
-        self._gkind, self._gcoef = gravity_kernel_form(gravity)
-        self._regulate = kernel.regulate
+        law_id, lam = LAW_IDS[law]
+        K = np.zeros((len(GainRow), len(self.target_rad)))
+        for key in GAIN_KEYS[law][1]:
+            K[GAIN_ROWS[key]] = self.gains[key]
+        #: The arguments of :func:`regulate` before the state (the batch engine's loop passes them too).
+        self.kernel_args = (int(law_id), float(lam), K, self.target_rad, self.torque_limit_nm, int(gravity.kind),
+                            gravity.kernel_coefficients())
 
     def warm(self) -> None:
         """Load the compiled kernel now (one command at the target), not at the first sample."""
         self.command(self.target_rad, np.zeros(len(self.target_rad)))
 
     def command(self, q_rad, qd_rad_per_s):
-        """(τ saturated, τ_raw), each shape (n,) [N·m].
-
-        The law of :func:`control_torque`, computed joint by joint by the kernel
-        (:func:`rig.base.kernel.regulate`, the batch engine's too); equal to it up to
-        the rounding of the elementary functions (``test_laws.py`` checks it).
-        """
+        """(τ saturated, τ_raw), each shape (n,) [N·m], by :func:`regulate`."""
         n = len(self.target_rad)
         tau, raw = np.empty(n), np.empty(n)
-        self._regulate(self._law_id, self._lam, self._K, self.target_rad, self.torque_limit_nm,
-                       self._gkind, self._gcoef, np.ascontiguousarray(q_rad, dtype=np.float64),
-                       np.ascontiguousarray(qd_rad_per_s, dtype=np.float64), tau, raw)
+        regulate(*self.kernel_args, np.ascontiguousarray(q_rad, dtype=np.float64),
+                 np.ascontiguousarray(qd_rad_per_s, dtype=np.float64), tau, raw)
         return tau, raw
-
-
-def gravity_kernel_form(gravity):
-    """(kind, coefficients) of a nominal-gravity callable made by :func:`gravity.nominal_gravity`."""
-    kind = getattr(gravity, "kernel_kind", None)
-    if kind is None:
-        raise ValueError("the controller's gravity model must come from controller_node.gravity.nominal_gravity")
-    return kind, np.asarray(gravity.kernel_coefficients, dtype=np.float64)

@@ -69,7 +69,7 @@ def regulator(values: dict, robot: dict) -> Regulator:
     gains = {k: values[f"{group}.{k}"] for k in keys}
     return Regulator(
         law, gains, np.radians(np.asarray(values["target_deg"], dtype=float)),
-        robot["torque_limit_nm"], nominal_gravity(robot["model"], robot["nominal_gravity_nm"]),
+        robot["torque_limit_nm"], nominal_gravity(robot),
     )
 
 

@@ -1,19 +1,53 @@
 """The estimator: encoder counts → joint angles and backward-difference velocities.
 
-q_k = 2π c_k / cpr,   v_k = (q_k − q_{k−1}) / T,   v_0 = 0         (MODEL.md §1)
+q_k = 2π c_k / cpr,   v_k = (q_k − q_{k−1}) / T,   v_0 = 0         (docs/model.md §1)
 
-The counts are a 32-bit signed counter: the difference of two readings is taken
-modulo 2³² (wrap-safe), and the position is the unwrapped count, so a counter wrap
-is neither a position jump nor a velocity spike. Pure numpy; it knows nothing of the
-emulator (a real encoder board's counts are handled the same). The arithmetic is
-:func:`rig.base.kernel.estimate`, which the batch engine's loop runs too.
+The counts are a 32-bit signed counter: the difference of two readings is taken modulo
+2³² (:func:`rig.base.counter.wrap_int32`), and the position is the unwrapped count, so a
+counter wrap is neither a position jump nor a velocity spike. It knows nothing of the
+emulator (a real encoder board's counts are handled the same). :func:`estimate` is the
+kernel (the encoder node through :class:`BackwardDifference`, and the batch engine's loop).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from rig.base.kernel import estimate as _estimate
+from rig.base.counter import wrap_int32
+from rig.base.jit import jit_noalloc
+
+
+@jit_noalloc
+def estimate(counts, last, unwrapped, first, rad_per_count, period_s, q_out, v_out):
+    """One backward-difference sample: counts → q [rad], v [rad/s] (docs/model.md §1).
+
+    Δc = wrap_int32(c − c_last) ∈ [−2³¹, 2³¹), unwrapped += Δc, q = unwrapped · 2π/cpr,
+    v = Δc · (2π/cpr) / T; v = 0 on the ``first`` sample (unwrapped = c).
+
+    Parameters
+    ----------
+    counts : ndarray, shape (n,), int64
+        This sample's readings.
+    last, unwrapped : ndarray, shape (n,), int64
+        The estimator's state (previous reading, unwrapped count), updated in place.
+    first : bool
+    rad_per_count : ndarray, shape (n,)
+        2π / cpr [rad].
+    period_s : float
+        T [s].
+    q_out, v_out : ndarray, shape (n,)
+        Receive q [rad] and v [rad/s].
+    """
+    for i in range(counts.shape[0]):
+        if first:
+            delta = 0
+            unwrapped[i] = counts[i]
+        else:
+            delta = wrap_int32(counts[i] - last[i])
+            unwrapped[i] = unwrapped[i] + delta
+        last[i] = counts[i]
+        q_out[i] = unwrapped[i] * rad_per_count[i]
+        v_out[i] = delta * rad_per_count[i] / period_s
 
 
 class BackwardDifference:
@@ -67,7 +101,7 @@ class BackwardDifference:
         if c.shape != (self.n,):
             raise ValueError(f"expected {self.n} counts, got shape {c.shape}")
         q, v = np.empty(self.n), np.empty(self.n)
-        _estimate(np.ascontiguousarray(c), self._last, self._unwrapped, self._first, self.rad_per_count,
-                  self.period_s, q, v)
+        estimate(np.ascontiguousarray(c), self._last, self._unwrapped, self._first, self.rad_per_count,
+                 self.period_s, q, v)
         self._first = False
         return q, v

@@ -1,11 +1,13 @@
-"""Rigid-body dynamics of the two rigs: M(q), C(q, q̇), g(q) in closed form.
+"""The two rigs' dynamics models: physical parameters → the constants of the closed forms.
 
-M(q) q̈ + C(q, q̇) q̇ + g(q) + τ_f(q̇) = τ   (friction lives in :mod:`friction`).
+M(q) q̈ + C(q, q̇) q̇ + g(q) + τ_f(q̇) = τ   (friction lives in :mod:`robot_sim_node.friction`)
 
-Pure numpy, no ROS. The closed forms are those of ``MODEL.md`` §1 (3-DOF arm, derived
-in Christoffel form) and §3 (2-DOF robot of paper 000, re-derived: the printed
-eqs. (14)–(16) are wrong). ``test/test_dynamics.py`` checks them against Pinocchio
-built from the URDF, and checks M ≻ 0 and Ṁ − 2C skew-symmetric.
+A model holds its physical parameters, the true gravity coefficients (settable: a gravity
+mismatch between plant and controller) and the constants vector of the compiled closed forms
+(:mod:`robot_sim_node.rigid_body`, docs/model.md §1 for the 3-DOF arm, §3 for the 2-DOF robot:
+the printed eqs. (14)–(16) of paper 000 are wrong, the document re-derives them), written by
+name in the layout that module defines. The readable matrix forms M, C, g are test oracles
+(``test/oracles/dynamics.py``), checked against Pinocchio built from the URDF.
 """
 
 from __future__ import annotations
@@ -15,64 +17,68 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from rig.base.gravity import GRAVITY_COEFFICIENTS, MODEL_KINDS
+from robot_sim_node import rigid_body
+from robot_sim_node.rigid_body import BuapConstant, SanchezConstant
 
-class _GravityCoefficients:
-    """``gravity_nm`` (true gravity coefficients, ndarray) kept in step with a float tuple."""
+
+class _Model:
+    """What both models share: ``gravity_nm`` (true gravity coefficients), the kernel
+    constants vector built from ``_constants()`` and the kernel's dynamics as numpy calls."""
+
+    @property
+    def kind(self) -> int:
+        """The model's kind in the kernels (:data:`rig.base.gravity.MODEL_KINDS`)."""
+        return MODEL_KINDS[self.model_name]
 
     @property
     def gravity_nm(self):
+        """True gravity coefficients [N·m], ndarray of shape (2,) (3-DOF [a, b]) or (1,) (2-DOF [c])."""
         return np.array(self._g)
 
     @gravity_nm.setter
     def gravity_nm(self, value):
         g = tuple(float(v) for v in value)
-        if len(g) != len(self._implied_shape):
-            raise ValueError(f"expected {len(self._implied_shape)} gravity coefficients, got {len(g)}")
+        expected = GRAVITY_COEFFICIENTS[self.kind]
+        if len(g) != expected:
+            raise ValueError(f"expected {expected} gravity coefficients, got {len(g)}")
         self._g = g
         self._kc = None
 
     def kernel_constants(self):
-        """The constants vector ``c`` of :mod:`rig.base.kernel` (float64, cached)."""
+        """The constants vector ``c`` of :mod:`robot_sim_node.rigid_body` (float64, cached),
+        written by name in its layout (:class:`~robot_sim_node.rigid_body.BuapConstant`, …)."""
         if self._kc is None:
-            self._kc = np.array(self._constants() + self._g, dtype=np.float64)
+            values = self._constants()
+            layout = type(next(iter(values)))
+            if set(values) != set(layout):
+                raise AssertionError(f"constants {sorted(set(layout) - set(values))} not written")
+            c = np.empty(len(layout), dtype=np.float64)
+            for name, value in values.items():
+                c[name] = value
+            self._kc = c
         return self._kc
 
-    @property
-    def kind(self) -> int:
-        """The model's id in :mod:`rig.base.kernel`."""
-        from rig.base.kernel import MODEL_KINDS
-        return MODEL_KINDS[self.model_name]
-
     def mass_and_bias(self, q, qd):
-        """M(q) [kg·m²] and C(q, q̇) q̇ + g(q) [N·m] from the kernel's closed forms.
-
-        Returns
-        -------
-        M : ndarray, shape (n, n)
-        bias : ndarray, shape (n,)
-        """
-        from rig.base import kernel
+        """M(q) [kg·m²], shape (n, n), and C(q, q̇) q̇ + g(q) [N·m], shape (n,), from the kernel."""
         M, bias = np.empty((self.n, self.n)), np.empty(self.n)
-        kernel.mass_and_bias(self.kind, self.kernel_constants(), _f64(q), _f64(qd), M, bias)
+        rigid_body.mass_and_bias(self.kind, self.kernel_constants(), _f64(q), _f64(qd), M, bias)
         return M, bias
 
     def forward_dynamics(self, q, qd, u):
-        """q̈ = M(q)⁻¹ (u − C(q, q̇) q̇ − g(q)), shape (n,) [rad/s²], from the kernel's closed forms.
+        """q̈ = M(q)⁻¹ (u − C(q, q̇) q̇ − g(q)), shape (n,) [rad/s²], from the kernel.
 
-        Equal to solving with :meth:`mass_matrix`, :meth:`coriolis_matrix` and :meth:`gravity`
-        (``test_dynamics.py``). ``u``: generalised force other than C q̇ + g [N·m], shape (n,).
+        ``u``: generalised force other than C q̇ + g [N·m], shape (n,).
         """
-        from rig.base import kernel
         out = np.empty(self.n)
-        kernel.forward_dynamics(self.kind, self.kernel_constants(), _f64(q), _f64(qd), _f64(u), out)
+        rigid_body.forward_dynamics(self.kind, self.kernel_constants(), _f64(q), _f64(qd), _f64(u), out)
         return out
 
     def constrained_dynamics(self, q, qd, u, stuck):
         """q̈ with q̈_i = 0 for the ``stuck`` joints (bool, shape (n,)), the free ones solving their block of M."""
-        from rig.base import kernel
         out = np.empty(self.n)
-        kernel.constrained_dynamics(self.kind, self.kernel_constants(), _f64(q), _f64(qd), _f64(u),
-                                    np.asarray(stuck, dtype=np.bool_), out)
+        rigid_body.constrained_dynamics(self.kind, self.kernel_constants(), _f64(q), _f64(qd), _f64(u),
+                                        np.asarray(stuck, dtype=np.bool_), out)
         return out
 
 
@@ -118,8 +124,8 @@ class Buap3DofParams:
         )
 
 
-class Buap3Dof(_GravityCoefficients):
-    """The BUAP direct-drive arm: base yaw, shoulder and elbow pitch (MODEL.md §1).
+class Buap3Dof(_Model):
+    """The BUAP direct-drive arm: base yaw, shoulder and elbow pitch (docs/model.md §1).
 
     Parameters
     ----------
@@ -133,7 +139,6 @@ class Buap3Dof(_GravityCoefficients):
 
     n = 3
     model_name = "buap_3dof"
-    _implied_shape = (0, 0)
 
     def __init__(self, params: Buap3DofParams, gravity_nm=None):
         p = params
@@ -144,60 +149,21 @@ class Buap3Dof(_GravityCoefficients):
         I2x, I2y, I2z = p.I2_kgm2
         I3x, I3y, I3z = p.I3_kgm2
         m2, m3, l2, lc2, lc3 = p.m2_kg, p.m3_kg, p.l2_m, p.lc2_m, p.lc3_m
-        # Constant groups of the closed forms.
-        self._I1 = p.I1_kgm2
-        self._a2 = I2x + m2 * lc2 * lc2  # multiplies s2²
-        self._I2z, self._I3x, self._I3z = I2z, I3x, I3z
-        self._m3, self._l2, self._lc3 = m3, l2, lc3
-        self._m22 = I2y + m2 * lc2 * lc2 + I3y + m3 * (l2 * l2 + lc3 * lc3)
-        self._m23 = I3y + m3 * lc3 * lc3
-        self._beta = m3 * l2 * lc3
-        self._h2a = I2x - I2z + m2 * lc2 * lc2 + m3 * l2 * l2
-        self._h3a = I3x - I3z + m3 * lc3 * lc3
+        C = BuapConstant
+        # The constant groups of the closed forms (docs/model.md §1), by name.
+        self._inertial = {
+            C.I1: p.I1_kgm2, C.A2: I2x + m2 * lc2 * lc2, C.I2Z: I2z, C.I3X: I3x, C.I3Z: I3z,
+            C.M3: m3, C.L2: l2, C.LC3: lc3,
+            C.M22: I2y + m2 * lc2 * lc2 + I3y + m3 * (l2 * l2 + lc3 * lc3),
+            C.M33: I3y + m3 * lc3 * lc3,
+            C.BETA: m3 * l2 * lc3,
+            C.H2A: I2x - I2z + m2 * lc2 * lc2 + m3 * l2 * l2,
+            C.H3A: I3x - I3z + m3 * lc3 * lc3,
+        }
 
-    def mass_matrix(self, q):
-        """Inertia matrix M(q), shape (3, 3) [kg·m²]; q shape (3,) [rad]."""
-        _, q2, q3 = q[0], q[1], q[2]
-        s2, c2 = math.sin(q2), math.cos(q2)
-        s23, c23 = math.sin(q2 + q3), math.cos(q2 + q3)
-        c3 = math.cos(q3)
-        r = self._l2 * s2 + self._lc3 * s23
-        m11 = (self._I1 + self._a2 * s2 * s2 + self._I2z * c2 * c2 + self._I3x * s23 * s23
-               + self._I3z * c23 * c23 + self._m3 * r * r)
-        m22 = self._m22 + 2.0 * self._beta * c3
-        m23 = self._m23 + self._beta * c3
-        return np.array([[m11, 0.0, 0.0], [0.0, m22, m23], [0.0, m23, self._m23]])
-
-    def coriolis_matrix(self, q, qd):
-        """Coriolis/centrifugal matrix C(q, q̇), shape (3, 3) [kg·m²/s], Christoffel form."""
-        q2, q3 = q[1], q[2]
-        d1, d2, d3 = qd[0], qd[1], qd[2]
-        s2, c2 = math.sin(q2), math.cos(q2)
-        s23, c23 = math.sin(q2 + q3), math.cos(q2 + q3)
-        s3 = math.sin(q3)
-        b = self._beta
-        h2 = self._h2a * s2 * c2 + self._h3a * s23 * c23 + b * math.sin(2.0 * q2 + q3)
-        h3 = self._h3a * s23 * c23 + b * s2 * c23
-        return np.array([
-            [h2 * d2 + h3 * d3, h2 * d1, h3 * d1],
-            [-h2 * d1, -b * s3 * d3, -b * s3 * (d2 + d3)],
-            [-h3 * d1, b * s3 * d2, 0.0],
-        ])
-
-    def gravity(self, q):
-        """Gravity torque g(q) = [0, a s2 + b s23, b s23], shape (3,) [N·m]."""
+    def _constants(self) -> dict:
         a, b = self._g
-        gb = b * math.sin(q[1] + q[2])
-        return np.array([0.0, a * math.sin(q[1]) + gb, gb])
-
-    def potential_energy(self, q) -> float:
-        """V(q) [J] with ∂V/∂q = g(q); zero at home (q = 0)."""
-        a, b = self._g
-        return a * (1.0 - math.cos(q[1])) + b * (1.0 - math.cos(q[1] + q[2]))
-
-    def _constants(self):
-        return (self._I1, self._a2, self._I2z, self._I3x, self._I3z, self._m3, self._l2, self._lc3,
-                self._m22, self._m23, self._beta, self._h2a, self._h3a)
+        return {**self._inertial, BuapConstant.GRAVITY_A: a, BuapConstant.GRAVITY_B: b}
 
 
 @dataclass(frozen=True)
@@ -227,8 +193,8 @@ class Sanchez2DofParams:
         )
 
 
-class Sanchez2Dof(_GravityCoefficients):
-    """The 2-DOF robot of paper 000 (MODEL.md §3), with point masses and link inertias.
+class Sanchez2Dof(_Model):
+    """The 2-DOF robot of paper 000 (docs/model.md §3), with point masses and link inertias.
 
     With a = l1 cos α − lc2 cos β and B = m2 lc2² sin² β:
     m11 = I1 + m1 lc1² cos² α + m2 a² + B s2², m12 = m2 lc2 a sin β c2,
@@ -243,45 +209,26 @@ class Sanchez2Dof(_GravityCoefficients):
 
     n = 2
     model_name = "sanchez_2dof"
-    _implied_shape = (0,)
 
     def __init__(self, params: Sanchez2DofParams, gravity_nm=None):
         p = params
         self.params = p
         sb = math.sin(p.beta_rad)
-        self._a = p.l1_m * math.cos(p.alpha_rad) - p.lc2_m * math.cos(p.beta_rad)
-        self._B = p.m2_kg * p.lc2_m ** 2 * sb * sb
-        self._m11 = p.I1_kgm2 + p.m1_kg * (p.lc1_m * math.cos(p.alpha_rad)) ** 2 + p.m2_kg * self._a ** 2
-        self._k12 = p.m2_kg * p.lc2_m * self._a * sb
-        self._m22 = p.I2_kgm2 + self._B
+        a = p.l1_m * math.cos(p.alpha_rad) - p.lc2_m * math.cos(p.beta_rad)
+        B = p.m2_kg * p.lc2_m ** 2 * sb * sb
+        C = SanchezConstant
+        # The constant groups of the closed forms (docs/model.md §3), by name.
+        self._inertial = {
+            C.M11: p.I1_kgm2 + p.m1_kg * (p.lc1_m * math.cos(p.alpha_rad)) ** 2 + p.m2_kg * a ** 2,
+            C.B: B,
+            C.K12: p.m2_kg * p.lc2_m * a * sb,
+            C.M22: p.I2_kgm2 + B,
+        }
         implied = (p.g0_m_per_s2 * p.m2_kg * p.lc2_m * sb,)
         self.gravity_nm = implied if gravity_nm is None else gravity_nm
 
-    def mass_matrix(self, q):
-        """Inertia matrix M(q), shape (2, 2) [kg·m²]."""
-        s2, c2 = math.sin(q[1]), math.cos(q[1])
-        m12 = self._k12 * c2
-        return np.array([[self._m11 + self._B * s2 * s2, m12], [m12, self._m22]])
-
-    def coriolis_matrix(self, q, qd):
-        """C(q, q̇), shape (2, 2): c11 = B s2 c2 q̇2, c12 = B s2 c2 q̇1 − k12 s2 q̇2, c21 = −B s2 c2 q̇1."""
-        s2, c2 = math.sin(q[1]), math.cos(q[1])
-        bsc = self._B * s2 * c2
-        return np.array([
-            [bsc * qd[1], bsc * qd[0] - self._k12 * s2 * qd[1]],
-            [-bsc * qd[0], 0.0],
-        ])
-
-    def gravity(self, q):
-        """g(q) = [0, c sin q2], shape (2,) [N·m]."""
-        return np.array([0.0, self._g[0] * math.sin(q[1])])
-
-    def potential_energy(self, q) -> float:
-        """V(q) [J], zero at home."""
-        return self._g[0] * (1.0 - math.cos(q[1]))
-
-    def _constants(self):
-        return (self._m11, self._B, self._k12, self._m22)
+    def _constants(self) -> dict:
+        return {**self._inertial, SanchezConstant.GRAVITY_C: self._g[0]}
 
 
 def build_model(robot: dict, gravity_nm=None):
@@ -293,9 +240,3 @@ def build_model(robot: dict, gravity_nm=None):
     if kind == "sanchez_2dof":
         return Sanchez2Dof(Sanchez2DofParams.from_physical(robot["physical"]), gravity_nm)
     raise ValueError(f"unknown model {kind!r} (known: buap_3dof, sanchez_2dof)")
-
-
-def kinetic_energy(model, q, qd) -> float:
-    """T = ½ q̇ᵀ M(q) q̇ [J]."""
-    qd = np.asarray(qd, dtype=float)
-    return 0.5 * float(qd @ model.mass_matrix(q) @ qd)

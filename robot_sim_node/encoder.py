@@ -1,42 +1,55 @@
-"""Incremental encoders as the rig's counter board reads them. Pure numpy.
+"""Incremental encoders as the rig's counter board reads them: quantisation of the true angles.
 
-counts = floor(q · cpr / 2π), held in a 32-bit signed counter that wraps
-(…, 2³¹ − 1, −2³¹, …) as the board's does. The arithmetic is
-:func:`rig.base.kernel.quantize`, which the batch engine's loop runs too.
+counts_i = wrap_int32(floor(q_i · cpr_i / 2π))                    (docs/model.md §1)
+
+held in a 32-bit signed counter that wraps (…, 2³¹ − 1, −2³¹, …) as the board's does
+(:mod:`rig.base.counter`). :func:`quantize_into` is the kernel (the plant node and the batch
+engine's loop run it); :func:`quantize` its numpy wrapper.
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
-from rig.base import kernel
+from rig.base.counter import wrap_int32
+from rig.base.jit import jit_noalloc
 
-INT32_SPAN = 1 << 32
-INT32_MIN = -(1 << 31)
+TWO_PI = 2.0 * math.pi
+#: Beyond this |q · cpr / 2π| the count is not an int64: the reading is 0.
+INT64_SAFE = 9.2e18
 
 
-def wrap_int32(counts):
-    """Wrap integers into the int32 range like a 32-bit two's-complement counter.
+@jit_noalloc
+def quantize_into(q, cpr, counts):
+    """counts_i = wrap_int32(floor(q_i · cpr_i / 2π)) into ``counts`` (int64, (n,)).
 
     Parameters
     ----------
-    counts : array_like of int, shape (n,)
-
-    Returns
-    -------
-    ndarray of int64, shape (n,), each in [−2³¹, 2³¹ − 1]
+    q : ndarray, shape (n,)
+        True joint angles [rad] (unbounded: many turns wrap the counter).
+    cpr : ndarray, shape (n,), float64
+        Counts per revolution.
+    counts : ndarray, shape (n,), int64
+        Receives the readings, each in [−2³¹, 2³¹); 0 for a NaN, infinite or beyond-int64
+        angle (a diverged state).
     """
-    c = np.asarray(counts, dtype=np.int64)
-    return (c - INT32_MIN) % INT32_SPAN + INT32_MIN
+    for i in range(q.shape[0]):
+        x = q[i] * cpr[i] / TWO_PI
+        if not abs(x) < INT64_SAFE:
+            counts[i] = 0
+            continue
+        counts[i] = wrap_int32(np.int64(math.floor(x)))
 
 
 def quantize(q_rad, counts_per_rev):
-    """Encoder counts of joint angles: wrap_int32(floor(q · cpr / 2π)).
+    """Encoder counts of joint angles (:func:`quantize_into`).
 
     Parameters
     ----------
     q_rad : array_like, shape (n,)
-        Joint angles [rad] (unbounded: many turns wrap the counter).
+        Joint angles [rad].
     counts_per_rev : array_like of int, shape (n,)
 
     Returns
@@ -47,6 +60,6 @@ def quantize(q_rad, counts_per_rev):
     """
     q = np.ascontiguousarray(q_rad, dtype=np.float64)
     counts = np.empty(q.shape, dtype=np.int64)
-    kernel.quantize(q.reshape(-1), np.ascontiguousarray(np.broadcast_to(
-        np.asarray(counts_per_rev, dtype=np.float64), q.shape)).reshape(-1), counts.reshape(-1))
+    cpr = np.ascontiguousarray(np.broadcast_to(np.asarray(counts_per_rev, dtype=np.float64), q.shape))
+    quantize_into(q.reshape(-1), cpr.reshape(-1), counts.reshape(-1))
     return counts

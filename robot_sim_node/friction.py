@@ -1,16 +1,74 @@
 """Joint friction: viscous + Coulomb + Stribeck, with stiction (stick–slip).
 
-τ_f(q̇) = Fv q̇ + sign(q̇) (Fc + (Fs − Fc) exp(−(q̇/vs)²))      (MODEL.md §1)
+τ_f(q̇) = Fv q̇ + sign(q̇) (Fc + (Fs − Fc) exp(−(q̇/vs)²))      (docs/model.md §1)
 
-A joint at rest stays at rest while the torque needed to hold it is at most its
-static friction Fs; :mod:`plant` solves for that holding torque. Pure numpy.
+A joint at rest stays at rest while the torque needed to hold it is at most its static
+friction Fs; :mod:`robot_sim_node.stick_slip` solves for that holding torque. Here: the
+parameters (:class:`Friction`), their kernel layout (:class:`FrictionRow`) and the one
+implementation of the sliding torque (:func:`sliding_friction`). The readable numpy form
+is a test oracle (``test/oracles/friction.py``).
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+from enum import IntEnum
 
 import numpy as np
+
+from rig.base.jit import jit_noalloc
+
+
+class FrictionRow(IntEnum):
+    """Rows of the kernels' friction array ``fr``, shape (4, n)."""
+
+    FV = 0  # viscous Fv [N·m·s/rad]
+    FC = 1  # Coulomb Fc [N·m]
+    FS = 2  # static (breakaway) Fs [N·m]
+    VS = 3  # Stribeck velocity vs [rad/s]
+
+
+#: exp(−x) is exactly 0.0 in double precision for x ≥ this (below the smallest subnormal).
+EXP_UNDERFLOW = 746.0
+
+
+@jit_noalloc
+def sliding_friction(fr, i, v, d):
+    """Fv v + d (Fc + (Fs − Fc) exp(−(v/vs)²)) [N·m] of joint i moving in direction d ≠ 0.
+
+    Parameters
+    ----------
+    fr : ndarray, shape (4, n)
+        Friction rows (:class:`FrictionRow`).
+    i : int
+        Joint index.
+    v : float
+        Joint velocity [rad/s].
+    d : float
+        Direction of motion held over the step (±1), so that the Coulomb term does not
+        chatter inside it.
+
+    The Stribeck term is skipped where it is exactly 0.0 anyway (Fs = Fc, or (v/vs)² past
+    :data:`EXP_UNDERFLOW`): the same bits, without libm's slow underflow path.
+    """
+    w = v / fr[FrictionRow.VS, i]
+    ww = w * w
+    stribeck = 0.0
+    fs = fr[FrictionRow.FS, i]
+    fc = fr[FrictionRow.FC, i]
+    if fs != fc and ww < EXP_UNDERFLOW:
+        stribeck = (fs - fc) * math.exp(-ww)
+    return fr[FrictionRow.FV, i] * v + d * (fc + stribeck)
+
+
+#: Friction's field of each kernel row.
+ROW_FIELDS = {
+    FrictionRow.FV: "viscous_nms_per_rad",
+    FrictionRow.FC: "coulomb_nm",
+    FrictionRow.FS: "static_nm",
+    FrictionRow.VS: "stribeck_velocity_rad_per_s",
+}
 
 
 @dataclass(frozen=True)
@@ -45,21 +103,10 @@ class Friction:
         z = np.zeros(n)
         return cls(z, z, z, np.ones(n))
 
-    def sliding(self, qd, direction):
-        """Friction torque of sliding joints, shape (n,) [N·m].
-
-        Parameters
-        ----------
-        qd : ndarray, shape (n,)
-            Joint velocities [rad/s].
-        direction : ndarray, shape (n,)
-            Sign of the motion (±1) held over an integration step, so that the Coulomb
-            term does not chatter inside it; 0 for a stuck joint (no sliding friction).
-
-        Returns
-        -------
-        ndarray, shape (n,)
-            Fv q̇ + d (Fc + (Fs − Fc) exp(−(q̇/vs)²)), and 0 where d = 0.
-        """
-        stribeck = (self.static_nm - self.coulomb_nm) * np.exp(-(qd / self.stribeck_velocity_rad_per_s) ** 2)
-        return np.where(direction != 0, self.viscous_nms_per_rad * qd + direction * (self.coulomb_nm + stribeck), 0.0)
+    def rows(self) -> np.ndarray:
+        """The kernels' friction array, shape (4, n), float64, rows by :class:`FrictionRow`."""
+        n = len(np.atleast_1d(self.viscous_nms_per_rad))
+        fr = np.empty((len(FrictionRow), n))
+        for row, name in ROW_FIELDS.items():
+            fr[row] = np.asarray(getattr(self, name), dtype=np.float64)
+        return fr

@@ -69,7 +69,7 @@ def _cylinder_visual(indent: str, z_from_m, z_to_m, radius_m, material: str) -> 
 def urdf_from_robot(robot: dict, velocity_limit_rad_per_s: float = VELOCITY_LIMIT_RAD_PER_S) -> str:
     """URDF (XML text) of the BUAP 3-DOF direct-drive arm described by a robot file.
 
-    Kinematics (MODEL.md §1), z up, home q = 0 with the arm hanging straight down:
+    Kinematics (docs/model.md §1), z up, home q = 0 with the arm hanging straight down:
 
     ===========  ===========  ========================  ==========================================
     joint        axis         origin in parent          child link: CoM, inertia about the CoM
@@ -110,7 +110,7 @@ def urdf_from_robot(robot: dict, velocity_limit_rad_per_s: float = VELOCITY_LIMI
 
     Notes
     -----
-    The rotor inertias are lumped into I1, I2y and I3y (MODEL.md §1), so the link
+    The rotor inertias are lumped into I1, I2y and I3y (docs/model.md §1), so the link
     inertias of the nominal set break the triangle inequality Ix + Iz ≥ Iy of a single
     rigid body; Pinocchio and RViz accept that, a physics engine may not.
     """

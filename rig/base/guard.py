@@ -19,6 +19,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from rig.base.counter import INT32_MAX, INT32_MIN, wrap_int32_array
+
 LENGTH, NONFINITE, MAGNITUDE, JUMP, RANGE, SOURCE = "length", "nonfinite", "magnitude", "jump", "range", "source"
 REASONS = (LENGTH, NONFINITE, MAGNITUDE, JUMP, RANGE, SOURCE)
 
@@ -60,10 +62,10 @@ def check_counts(data, n: int, previous=None, max_jump_counts=None) -> tuple[np.
     if len(data) != n:
         return None, LENGTH
     c = np.asarray(data, dtype=np.int64)
-    if np.any(c < -2**31) or np.any(c > 2**31 - 1):
+    if np.any(c < INT32_MIN) or np.any(c > INT32_MAX):
         return None, RANGE
     if previous is not None and max_jump_counts is not None:
-        d = (c - np.asarray(previous, dtype=np.int64) + 2**31) % 2**32 - 2**31
+        d = wrap_int32_array(c - np.asarray(previous, dtype=np.int64))
         if np.any(np.abs(d) > max_jump_counts):
             return None, JUMP
     return c, None

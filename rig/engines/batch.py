@@ -1,7 +1,7 @@
 """The batch engine: one experiment in one process, no DDS, no rclpy.
 
-It drives the very core objects the nodes drive, in the order the graph runs them.
-At every sample k (t = k·T):
+It builds the very core objects the nodes build and runs their kernels in the order the
+graph runs them (:mod:`rig.engines.closed_loop`). At every sample k (t = k·T):
 
 1. the plant's true state is quantised by the encoder board (``quantize``)   — robot_sim_node
 2. the counts become angles and backward-difference velocities              — encoder_node
@@ -10,7 +10,10 @@ At every sample k (t = k·T):
 
 which is the lockstep graph's order (the plant steps to k+1 only once the command of
 sample k has arrived), so a lockstep run and a batch run of one config give the same
-floating-point numbers. With every influence off (the default) a run is deterministic
+floating-point numbers. Steps 1–3 run once more at k = N on the final state, as the graph
+answers the plant's last counts (:attr:`Result.final_sample`), so that the batch bag holds
+the lockstep bag's messages. ``python -m rig.engines.batch`` compiles (or loads from the
+cache) every kernel entry point once: ``make`` runs it. With every influence off (the default) a run is deterministic
 and equal to the graph's; the influences below are the run-to-run variation of a real
 rig, each drawn from its own seeded stream.
 
@@ -34,11 +37,24 @@ The draws are made by :mod:`robot_sim_node.influences`, which the plant node use
 
 from __future__ import annotations
 
+import time
 from dataclasses import asdict, dataclass, field, fields
 
 import numpy as np
 
+from controller_node.laws import GAIN_KEYS
+from controller_node.settings import regulator
+from encoder_node.estimator import BackwardDifference
 from rig.analysis import metrics
+from rig.base.jit import JIT
+from rig.engines.closed_loop import run_loop
+from rig.engines.experiment import load_experiment, prepare
+from robot_sim_node.dynamics import build_model
+from robot_sim_node.encoder import quantize
+from robot_sim_node.friction import Friction
+from robot_sim_node.influences import check as check_influences
+from robot_sim_node.influences import draw as draw_influences
+from robot_sim_node.plant import Plant
 
 
 @dataclass(frozen=True)
@@ -50,9 +66,7 @@ class Influences:
     torque_noise_frac: float = 0.0
 
     def __post_init__(self):
-        from robot_sim_node.influences import check
-
-        reason = check(self.q0_dither_counts, self.friction_variation, self.torque_noise_frac)
+        reason = check_influences(self.q0_dither_counts, self.friction_variation, self.torque_noise_frac)
         if reason:
             raise ValueError(reason)
 
@@ -79,6 +93,24 @@ class Influences:
         return asdict(self)
 
 
+@dataclass(frozen=True)
+class Sample:
+    """What the graph computes from one sample's counts: the controller side of sample k.
+
+    Attributes
+    ----------
+    counts : ndarray (n,), int64
+    q_est, qd_est : ndarray (n,) [rad, rad/s]
+    tau_cmd, tau_raw : ndarray (n,) [N·m]
+    """
+
+    counts: np.ndarray
+    q_est: np.ndarray
+    qd_est: np.ndarray
+    tau_cmd: np.ndarray
+    tau_raw: np.ndarray
+
+
 @dataclass
 class Result:
     """One run: per-sample arrays (sample k at ``t[k]`` = k·T) and the paper's indices.
@@ -92,7 +124,9 @@ class Result:
     ``tau_applied``          torque the drives applied over [t_k, t_k+1) [N·m] (the command,
                              plus torque noise if on, clamped by the drive)
 
-    ``q_final``, ``qd_final`` are the state at t = N·T.
+    ``q_final``, ``qd_final`` are the state at t = N·T; ``final_sample`` the counts, estimate
+    and command of that state (sample N, never applied; None where an engine did not keep it).
+    The indices read the N samples 0 … N−1 only.
     """
 
     config: str
@@ -120,6 +154,7 @@ class Result:
     qd_final: np.ndarray
     wall_s: float = 0.0
     extra: dict = field(default_factory=dict)
+    final_sample: Sample | None = None
 
     @property
     def n_samples(self) -> int:
@@ -200,68 +235,91 @@ def run_experiment(config, law=None, target_deg=None, duration_s: float = 5.0, s
     ConfigError
         For a bad file or bad law/target (one line naming file and key).
     """
-    import time
-
-    from controller_node.settings import regulator
-    from encoder_node.estimator import BackwardDifference
-    from robot_sim_node.dynamics import build_model
-    from robot_sim_node.friction import Friction
-    from robot_sim_node.influences import draw as draw_influences
-    from robot_sim_node.plant import Plant
-
-    from rig.base import kernel
-    from rig.engines.experiment import prepare
-
     exp = prepare(config, law, target_deg)
     infl = Influences.of(influences)
     if not duration_s > 0:
         raise ValueError(f"duration_s must be > 0, got {duration_s}")
-
     robot = exp.robot
     n, T = robot["n"], robot["sample_period_s"]
-    cpr = robot["counts_per_rev"]
     steps = int(exp.plant["substeps"] if substeps is None else substeps)
-    overrides = plant_overrides or {}
-    friction_dict = overrides.get("friction") or exp.plant["friction"]
-    gravity_nm = overrides.get("gravity_nm") if overrides.get("gravity_nm") is not None else exp.plant["gravity_nm"]
-
-    # The plant, exactly as robot_sim_node builds it (influences drawn by the same core).
-    draws = draw_influences(int(seed), cpr, robot["torque_limit_nm"], **infl.as_dict())
-    model = build_model(robot)
-    if gravity_nm is not None:
-        model.gravity_nm = np.asarray(gravity_nm, dtype=float)
-    friction = draws.friction(Friction.from_dict(friction_dict, exp.plant["friction_scale"]))
-    factors, q0 = draws.friction_factors, draws.q0_rad
-    plant = Plant(model, friction, robot["torque_limit_nm"], T, steps, q0_rad=q0)
-    estimator = BackwardDifference(cpr, T)  # as encoder_node
+    draws = draw_influences(int(seed), robot["counts_per_rev"], robot["torque_limit_nm"], **infl.as_dict())
+    plant = _plant(exp, plant_overrides or {}, draws, steps)
+    estimator = BackwardDifference(robot["counts_per_rev"], T)  # as encoder_node
     reg = regulator(exp.controller, robot)  # as controller_node
 
     N = int(round(duration_s / T))
-    arr = {k: np.empty((N, n)) for k in ("q", "qd", "q_est", "qd_est", "tau_cmd", "tau_raw", "tau_applied")}
-    counts_log = np.empty((N, n), dtype=np.int64)
+    arr = {k: np.empty((N, n)) for k in ("q", "qd", "tau_applied")}
+    sensed = {k: np.empty((N + 1, n)) for k in ("q_est", "qd_est", "tau_cmd", "tau_raw")}
+    sensed["counts"] = np.empty((N + 1, n), dtype=np.int64)
     # The drive noise of every sample, drawn up front from the stream the plant node draws
     # from one sample at a time (the same numbers: one stream, read in order).
     noise = (draws.noise_rng.standard_normal((N, n)) * draws.noise_sd_nm) if draws.noisy else np.zeros((0, n))
     q_final, qd_final = np.empty(n), np.empty(n)
     t0 = time.perf_counter()
-    kernel.run_loop(model.kind, model.kernel_constants(), plant.friction_rows, plant.torque_limit_nm, T, steps,
-                    plant.q, estimator.cpr.astype(np.float64), estimator.rad_per_count,
-                    reg._law_id, reg._lam, reg._K, reg.target_rad, reg.torque_limit_nm, reg._gkind, reg._gcoef,
-                    noise, N, arr["q"], arr["qd"], counts_log, arr["q_est"], arr["qd_est"], arr["tau_cmd"],
-                    arr["tau_raw"], arr["tau_applied"], q_final, qd_final)
+    run_loop(plant.model.kind, plant.model.kernel_constants(), plant.friction_rows, plant.torque_limit_nm, T,
+             steps, plant.q, estimator.cpr.astype(np.float64), estimator.rad_per_count, *reg.kernel_args,
+             noise, N, arr["q"], arr["qd"], sensed["counts"], sensed["q_est"], sensed["qd_est"],
+             sensed["tau_cmd"], sensed["tau_raw"], arr["tau_applied"], q_final, qd_final)
     wall = time.perf_counter() - t0
 
-    from controller_node.laws import GAIN_KEYS
     group, keys = GAIN_KEYS[exp.controller["law"]]
+    q0 = draws.q0_rad
     return Result(
         config=exp.path, robot=robot["name"], joint_names=list(robot["joint_names"]),
         law=exp.controller["law"], target_deg=np.asarray(exp.controller["target_deg"], dtype=float),
         gains={k: list(exp.controller[f"{group}.{k}"]) for k in keys},
         period_s=T, duration_s=N * T, substeps=steps, seed=int(seed), influences=infl.as_dict(),
-        plant={"friction": {k: [float(x) for x in v] for k, v in asdict(friction).items()},
-               "gravity_nm": [float(v) for v in model.gravity_nm],
-               "friction_factors": [float(v) for v in factors],
+        plant={"friction": {k: [float(x) for x in v] for k, v in asdict(plant.friction).items()},
+               "gravity_nm": [float(v) for v in plant.model.gravity_nm],
+               "friction_factors": [float(v) for v in draws.friction_factors],
                "q0_rad": [float(v) for v in (np.zeros(n) if q0 is None else q0)]},
-        t=np.arange(N) * T, counts=counts_log, q_final=q_final, qd_final=qd_final,
-        wall_s=wall, **arr,
+        t=np.arange(N) * T, q_final=q_final, qd_final=qd_final, wall_s=wall, **arr,
+        **{k: v[:N] for k, v in sensed.items()}, final_sample=Sample(**{k: v[N] for k, v in sensed.items()}),
     )
+
+
+def _plant(exp, overrides: dict, draws, substeps: int) -> Plant:
+    """The plant exactly as robot_sim_node builds it: the experiment's friction and gravity (or
+    the overrides'), the influences' friction factors and initial angle."""
+    robot = exp.robot
+    friction_dict = overrides.get("friction") or exp.plant["friction"]
+    gravity_nm = overrides.get("gravity_nm") if overrides.get("gravity_nm") is not None else exp.plant["gravity_nm"]
+    model = build_model(robot)
+    if gravity_nm is not None:
+        model.gravity_nm = np.asarray(gravity_nm, dtype=float)
+    friction = draws.friction(Friction.from_dict(friction_dict, exp.plant["friction_scale"]))
+    return Plant(model, friction, robot["torque_limit_nm"], robot["sample_period_s"], substeps, q0_rad=draws.q0_rad)
+
+
+#: What :func:`warm` compiles: (experiment, laws) per robot.
+WARM_RUNS = (("buap_45_45_90", ("pd", "he1", "psi")), ("sanchez_2dof", ("psi",)))
+
+
+def warm() -> float:
+    """Compile (or load from the cache) every kernel entry point with the argument types the
+    nodes and the batch engine pass: each robot's dynamics, plant, encoder and estimator,
+    the laws (every law id), and a short batch run with and without drive noise. Returns
+    the seconds it took; ``make`` calls it once after installing, so that no node compiles
+    while a run waits for it."""
+    t0 = time.perf_counter()
+    for config, laws in WARM_RUNS:
+        exp = load_experiment(config)
+        robot = exp.robot
+        n, T = robot["n"], robot["sample_period_s"]
+        model = build_model(robot)
+        model.forward_dynamics(np.zeros(n), np.zeros(n), np.zeros(n))
+        model.constrained_dynamics(np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n, dtype=bool))
+        model.mass_and_bias(np.zeros(n), np.zeros(n))
+        Plant(model, Friction.from_dict(robot["friction"]), robot["torque_limit_nm"], T).warm()
+        quantize(np.zeros(n), robot["counts_per_rev"])
+        BackwardDifference(robot["counts_per_rev"], T).warm()
+        for law in laws:
+            regulator(dict(exp.controller, law=law), robot).warm()
+        for influences in (None, {"torque_noise_frac": 0.01}):
+            run_experiment(config, duration_s=4 * T, influences=influences)
+    return time.perf_counter() - t0
+
+
+if __name__ == "__main__":  # python -m rig.engines.batch: compile and cache every kernel (make does)
+    print(f"rig.engines.batch: {'compiled' if JIT else 'interpreted (no numba)'} kernel entry points "
+          f"ready in {warm():.1f} s")

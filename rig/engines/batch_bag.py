@@ -6,16 +6,18 @@ import json
 
 from rig.bags.bag import BagWriter, Serializer, _stamp, float64_array, joint_state, qos_dict
 from rig.base import contract
+from rig.engines.batch import Sample
 
 
 def write_result(result, path, start_ns: int = 0) -> str:
     """Write a batch-engine run (:class:`rig.engines.batch.Result`) as the bag a lockstep graph run records.
 
-    Per sample k (log time = header stamp = ``start_ns + k·T``): ``/clock``,
-    ``/encoder/counts``, ``/sim/joint_states`` (q_k, q̇_k, effort = the torque applied
-    over the previous period, 0 at k = 0), ``/joint_states`` (the estimate), the
-    controller's ``torque_command`` and ``torque_raw``; one ``status`` at k = 0; and a
-    last ``/sim/joint_states`` with the state at t = N·T. Returns the bag path.
+    Per sample k = 0 … N (log time = header stamp = ``start_ns + k·T``): ``/clock``,
+    ``/sim/joint_states`` (q_k, q̇_k, effort = the torque applied over the previous period,
+    0 at k = 0; at k = N the final state), ``/encoder/counts``, ``/joint_states`` (the
+    estimate), the controller's ``torque_command`` and ``torque_raw`` (at k = N those of
+    :attr:`~rig.engines.batch.Result.final_sample`, when the result has one); one ``status``
+    at k = 0. Returns the bag path.
     """
     ser = Serializer()
     T_ns = int(round(result.period_s * 1e9))
@@ -38,16 +40,22 @@ def write_result(result, path, start_ns: int = 0) -> str:
         for k in range(n + 1):
             t = start_ns + k * T_ns
             w.write(contract.CLOCK, t, ser("rosgraph_msgs/msg/Clock", {"clock": _stamp(t)}))
-            if k == n:
-                w.write(contract.TRUE_JOINT_STATES, t, ser("sensor_msgs/msg/JointState", joint_state(
-                    t, names, result.q_final, result.qd_final, result.tau_applied[k - 1])))
+            final = k == n
+            q, qd = (result.q_final, result.qd_final) if final else (result.q[k], result.qd[k])
+            w.write(contract.TRUE_JOINT_STATES, t, ser("sensor_msgs/msg/JointState", joint_state(
+                t, names, q, qd, result.tau_applied[k - 1] if k else zero)))
+            sample = result.final_sample if final else _sample(result, k)
+            if sample is None:
                 break
             w.write(contract.ENCODER_COUNTS, t, ser("std_msgs/msg/Int32MultiArray", {
-                "layout": {"dim": [], "data_offset": 0}, "data": [int(c) for c in result.counts[k]]}))
-            w.write(contract.TRUE_JOINT_STATES, t, ser("sensor_msgs/msg/JointState", joint_state(
-                t, names, result.q[k], result.qd[k], result.tau_applied[k - 1] if k else zero)))
+                "layout": {"dim": [], "data_offset": 0}, "data": [int(c) for c in sample.counts]}))
             w.write(contract.JOINT_STATES, t, ser("sensor_msgs/msg/JointState", joint_state(
-                t, names, result.q_est[k], result.qd_est[k])))
-            w.write(torque_topic, t, ser("std_msgs/msg/Float64MultiArray", float64_array(result.tau_cmd[k])))
-            w.write(raw_topic, t, ser("std_msgs/msg/Float64MultiArray", float64_array(result.tau_raw[k])))
+                t, names, sample.q_est, sample.qd_est)))
+            w.write(torque_topic, t, ser("std_msgs/msg/Float64MultiArray", float64_array(sample.tau_cmd)))
+            w.write(raw_topic, t, ser("std_msgs/msg/Float64MultiArray", float64_array(sample.tau_raw)))
     return str(path)
+
+
+def _sample(result, k: int):
+    """Sample k's counts, estimate and command from the result's arrays."""
+    return Sample(result.counts[k], result.q_est[k], result.qd_est[k], result.tau_cmd[k], result.tau_raw[k])

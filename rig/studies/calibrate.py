@@ -106,7 +106,7 @@ def static_rest_error(exp, overrides: dict, guess_deg) -> list:
     import numpy as np
     from scipy.optimize import fsolve
 
-    from controller_node.gravity import gravity_buap_3dof
+    from rig.base.gravity import Gravity
 
     robot = exp.robot
     qd = np.radians(exp.controller["target_deg"])
@@ -117,7 +117,7 @@ def static_rest_error(exp, overrides: dict, guess_deg) -> list:
 
     def f(e_deg):
         q = qd - np.radians(e_deg)
-        hold = kp * e_deg + gravity_buap_3dof(q, nominal) - gravity_buap_3dof(q, true)
+        hold = kp * e_deg + Gravity.of(robot["model"], nominal).torque_nm(q) - Gravity.of(robot["model"], true).torque_nm(q)
         return hold - fc * np.sign(np.asarray(guess_deg))
 
     sol, info, ok, _ = fsolve(f, np.asarray(guess_deg, dtype=float), full_output=True)
