@@ -261,6 +261,31 @@ def test_a_batch_run_writes_a_bag_of_the_graph_topics(tmp_path):
     truth = [m for m in bag.messages([contract.TRUE_JOINT_STATES], decode=True)]
     q = np.array([list(m.data.position) for m in truth])
     assert np.array_equal(q[:-1], r.q) and np.array_equal(q[-1], r.q_final)
+    # samples 0 … N on every per-sample topic: the final state's counts are answered, as in lockstep
+    counts = {}
+    for m in bag.messages():
+        counts[m.topic] = counts.get(m.topic, 0) + 1
+    status = contract.controller_topic(contract.CONTROLLER_STATUS)
+    assert counts.pop(status) == 1
+    assert set(counts.values()) == {r.n_samples + 1}, counts
+    last = [m for m in bag.messages([contract.DEFAULT_COMMAND_TOPIC], decode=True)][-1]
+    assert np.array_equal(np.array(last.data.data), r.final_sample.tau_cmd)
+
+
+def test_the_final_sample_is_sensed_and_answered_not_applied():
+    """Sample N: the counts of the final state, their estimate and the command; no torque applied."""
+    from robot_sim_node.encoder import quantize
+
+    r = run_experiment("buap_45_45_90", law="he1", duration_s=SHORT)
+    robot = load_robot("buap_3dof")
+    f = r.final_sample
+    assert np.array_equal(f.counts, quantize(r.q_final, robot["counts_per_rev"]))
+    res = 2 * np.pi / np.asarray(robot["counts_per_rev"])
+    assert np.all(np.abs(f.q_est - r.q_final) < res)
+    np.testing.assert_allclose(f.qd_est, (f.q_est - r.q_est[-1]) / robot["sample_period_s"], rtol=1e-9, atol=1e-12)
+    limit = np.asarray(robot["torque_limit_nm"])
+    assert np.array_equal(f.tau_cmd, np.clip(f.tau_raw, -limit, limit))
+    assert r.tau_applied.shape == (r.n_samples, 3) and r.counts.shape == (r.n_samples, 3)
 
 
 def test_calibration_file_loads():

@@ -1,6 +1,7 @@
 """Dynamics and plant: closed forms, invariants, Pinocchio cross-check, friction, clamp.
 
-MODEL.md §1 (3-DOF arm) and §3 (2-DOF robot). Every random state comes from a seeded
+docs/model.md §1 (3-DOF arm) and §3 (2-DOF robot). The matrix forms are the oracles of
+``test/oracles/dynamics.py``; the product runs the kernels of ``robot_sim_node/rigid_body.py``. Every random state comes from a seeded
 numpy Generator.
 """
 
@@ -13,10 +14,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from oracles import dynamics as oracle
+from oracles.dynamics import energy, kinetic_energy
 from rig.base.robots import load_robot
-from robot_sim_node.dynamics import Buap3Dof, Sanchez2Dof, build_model, kinetic_energy
+from robot_sim_node.dynamics import Buap3Dof, Sanchez2Dof, build_model
 from robot_sim_node.friction import Friction
-from robot_sim_node.plant import Plant, energy
+from robot_sim_node.plant import Plant
 from robot_sim_node.urdf import urdf_from_robot
 
 REPO = Path(__file__).resolve().parent.parent
@@ -69,13 +72,13 @@ def test_mass_matrix_symmetric_positive_definite(name):
     qs, _ = random_states(model.n, 300, seed=1)
     lo = np.inf
     for q in qs:
-        M = model.mass_matrix(q)
+        M = oracle.mass_matrix(model, q)
         np.testing.assert_array_equal(M, M.T)
         eig = np.linalg.eigvalsh(M)
         lo = min(lo, eig.min())
         assert eig.min() > 0.0, (q, eig)
     if name == "buap_3dof":
-        # MODEL.md §1: eigenvalues 0.093–1.94 kg·m² for the nominal set.
+        # docs/model.md §1: eigenvalues 0.093–1.94 kg·m² for the nominal set.
         assert 0.09 < lo < 0.1
 
 
@@ -86,11 +89,11 @@ def test_mdot_minus_2c_is_skew_symmetric(name):
     qs, vs = random_states(model.n, 300, seed=2)
     eps = 1e-6
     for q, v in zip(qs, vs):
-        Mdot = (model.mass_matrix(q + eps * v) - model.mass_matrix(q - eps * v)) / (2.0 * eps)
-        S = Mdot - 2.0 * model.coriolis_matrix(q, v)
+        Mdot = (oracle.mass_matrix(model, q + eps * v) - oracle.mass_matrix(model, q - eps * v)) / (2.0 * eps)
+        S = Mdot - 2.0 * oracle.coriolis_matrix(model, q, v)
         assert np.abs(S + S.T).max() < 1e-7 * (1.0 + np.abs(Mdot).max()), (q, v, S)
         # and C itself is not trivially skew-compatible: Ṁ = C + Cᵀ
-        np.testing.assert_allclose(Mdot, model.coriolis_matrix(q, v) + model.coriolis_matrix(q, v).T,
+        np.testing.assert_allclose(Mdot, oracle.coriolis_matrix(model, q, v) + oracle.coriolis_matrix(model, q, v).T,
                                    atol=1e-7)
 
 
@@ -99,12 +102,12 @@ def test_potential_gradient_is_gravity(name):
     """∂V/∂q = g(q) (the energy tests rely on V), and V(home) = 0."""
     model = build_model(load_robot(name))
     qs, _ = random_states(model.n, 100, seed=3)
-    assert model.potential_energy(np.zeros(model.n)) == 0.0
+    assert oracle.potential_energy(model, np.zeros(model.n)) == 0.0
     eps = 1e-6
     for q in qs:
-        grad = np.array([(model.potential_energy(q + eps * e) - model.potential_energy(q - eps * e)) / (2 * eps)
-                         for e in np.eye(model.n)])
-        np.testing.assert_allclose(grad, model.gravity(q), atol=1e-8)
+        V = oracle.potential_energy
+        grad = np.array([(V(model, q + eps * e) - V(model, q - eps * e)) / (2 * eps) for e in np.eye(model.n)])
+        np.testing.assert_allclose(grad, oracle.gravity(model, q), atol=1e-8)
 
 
 @pytest.mark.parametrize("name", models())
@@ -114,7 +117,8 @@ def test_forward_dynamics_equals_solving_with_m_c_g(name):
     qs, vs = random_states(model.n, 300, seed=8)
     us = np.random.default_rng(9).uniform(-20.0, 20.0, (300, model.n))
     for q, v, u in zip(qs, vs, us):
-        expected = np.linalg.solve(model.mass_matrix(q), u - model.coriolis_matrix(q, v) @ v - model.gravity(q))
+        bias = oracle.coriolis_matrix(model, q, v) @ v + oracle.gravity(model, q)
+        expected = np.linalg.solve(oracle.mass_matrix(model, q), u - bias)
         got = model.forward_dynamics(tuple(q), tuple(v), tuple(u))
         assert len(got) == model.n
         np.testing.assert_allclose(got, expected, rtol=1e-10, atol=1e-10)
@@ -130,16 +134,16 @@ def test_gravity_equals_paper(buap):
     qs, _ = random_states(3, 200, seed=4)
     for q in qs:
         paper = [0.0, 1.02 * math.sin(q[1]) + 0.20 * math.sin(q[1] + q[2]), 0.20 * math.sin(q[1] + q[2])]
-        np.testing.assert_allclose(buap.gravity(q), paper, rtol=0, atol=1e-13)
-    # the derived lever arms: MODEL.md §1
+        np.testing.assert_allclose(oracle.gravity(buap, q), paper, rtol=0, atol=1e-13)
+    # the derived lever arms: docs/model.md §1
     assert buap.params.lc2_m == pytest.approx(-0.046378, abs=5e-7)
     assert buap.params.lc3_m == pytest.approx(0.021460, abs=5e-7)
 
 
 def test_buap_constant_entries_match_model_md(buap):
-    """MODEL.md §1: M22 = 1.8273 + 0.02039 c3, M23 = 0.09935 + 0.01019 c3, M33 = 0.09935."""
-    M0 = buap.mass_matrix(np.array([0.3, -1.1, 0.0]))  # c3 = 1
-    M90 = buap.mass_matrix(np.array([0.3, -1.1, math.pi / 2]))  # c3 = 0
+    """docs/model.md §1: M22 = 1.8273 + 0.02039 c3, M23 = 0.09935 + 0.01019 c3, M33 = 0.09935."""
+    M0 = oracle.mass_matrix(buap, np.array([0.3, -1.1, 0.0]))  # c3 = 1
+    M90 = oracle.mass_matrix(buap, np.array([0.3, -1.1, math.pi / 2]))  # c3 = 0
     # the printed digits, to half a unit of the last one
     assert M90[1, 1] == pytest.approx(1.8273, abs=5e-5)
     assert (M0[1, 1] - M90[1, 1]) == pytest.approx(0.02039, abs=5e-6)
@@ -147,7 +151,7 @@ def test_buap_constant_entries_match_model_md(buap):
     assert (M0[1, 2] - M90[1, 2]) == pytest.approx(0.01019, abs=5e-6)
     assert M90[2, 2] == pytest.approx(0.09935, abs=5e-6)
     for q3 in (0.0, 0.7, math.pi / 2, 2.5, -2.0):
-        M = buap.mass_matrix(np.array([0.3, -1.1, q3]))
+        M = oracle.mass_matrix(buap, np.array([0.3, -1.1, q3]))
         c3 = math.cos(q3)
         assert M[1, 1] == pytest.approx(M90[1, 1] + (M0[1, 1] - M90[1, 1]) * c3, abs=1e-14)
         assert M[1, 2] == pytest.approx(M90[1, 2] + (M0[1, 2] - M90[1, 2]) * c3, abs=1e-14)
@@ -179,9 +183,12 @@ def assert_matches_pinocchio(robot, seed, count=200):
     pmodel, terms = pinocchio_terms(robot, states)
     assert pmodel.nq == pmodel.nv == 3
     for (q, v), (M, cqd, g) in zip(zip(*states), terms):
-        np.testing.assert_allclose(model.mass_matrix(q), M, rtol=0, atol=1e-9)
-        np.testing.assert_allclose(model.coriolis_matrix(q, v) @ v, cqd, rtol=0, atol=1e-9)
-        np.testing.assert_allclose(model.gravity(q), g, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(oracle.mass_matrix(model, q), M, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(oracle.coriolis_matrix(model, q, v) @ v, cqd, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(oracle.gravity(model, q), g, rtol=0, atol=1e-9)
+        M_kernel, bias_kernel = model.mass_and_bias(q, v)  # and the product's kernel itself
+        np.testing.assert_allclose(M_kernel, M, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(bias_kernel, cqd + g, rtol=0, atol=1e-9)
 
 
 def test_dynamics_match_pinocchio_from_urdf(buap_robot):
@@ -237,8 +244,8 @@ def test_committed_urdf_is_generated_from_config(buap_robot):
 def test_sanchez_matches_model_md_numbers(sanchez):
     """m11 = 0.9366 + 0.6422 sin² q2, m12 = 0.0786 cos q2, m22 = 1.4512, g2 = 14.14 sin q2,
     to the printed digits (half a unit of the last digit)."""
-    M0 = sanchez.mass_matrix(np.array([0.0, 0.0]))
-    M90 = sanchez.mass_matrix(np.array([0.0, math.pi / 2]))
+    M0 = oracle.mass_matrix(sanchez, np.array([0.0, 0.0]))
+    M90 = oracle.mass_matrix(sanchez, np.array([0.0, math.pi / 2]))
     assert M0[0, 0] == pytest.approx(0.9366, abs=5e-5)
     assert M90[0, 0] - M0[0, 0] == pytest.approx(0.6422, abs=5e-5)
     assert M0[0, 1] == pytest.approx(0.0786, abs=5e-5)
@@ -248,10 +255,10 @@ def test_sanchez_matches_model_md_numbers(sanchez):
     a, b, c = M0[0, 0], M90[0, 0] - M0[0, 0], M0[0, 1]
     qs, _ = random_states(2, 100, seed=7)
     for q in qs:
-        M = sanchez.mass_matrix(q)
+        M = oracle.mass_matrix(sanchez, q)
         s2, c2 = math.sin(q[1]), math.cos(q[1])
         np.testing.assert_allclose(M, [[a + b * s2 * s2, c * c2], [c * c2, M0[1, 1]]], atol=1e-14)
-        np.testing.assert_allclose(sanchez.gravity(q), [0.0, sanchez.gravity_nm[0] * s2], atol=1e-14)
+        np.testing.assert_allclose(oracle.gravity(sanchez, q), [0.0, sanchez.gravity_nm[0] * s2], atol=1e-14)
 
 
 # -- the plant: energy conservation -------------------------------------------------------------
@@ -278,8 +285,8 @@ def test_energy_conserved_without_friction_or_torque(buap_robot, buap):
 
 def test_energy_is_kinetic_plus_potential(buap):
     q, v = np.array([0.1, 0.9, -0.4]), np.array([0.5, -1.0, 2.0])
-    assert energy(buap, q, v) == pytest.approx(kinetic_energy(buap, q, v) + buap.potential_energy(q), rel=1e-15)
-    assert kinetic_energy(buap, q, v) == pytest.approx(0.5 * v @ buap.mass_matrix(q) @ v, rel=1e-15)
+    assert energy(buap, q, v) == pytest.approx(kinetic_energy(buap, q, v) + oracle.potential_energy(buap, q), rel=1e-15)
+    assert kinetic_energy(buap, q, v) == pytest.approx(0.5 * v @ oracle.mass_matrix(buap, q) @ v, rel=1e-15)
 
 
 # -- friction never adds energy; stiction ---------------------------------------------------------
@@ -354,7 +361,7 @@ def test_joint_at_rest_holds_below_static_friction(buap_robot, buap):
     """At rest, a holding torque |τ − g| < Fs on every joint moves nothing, exactly."""
     for friction in (Friction.from_dict(buap_robot["friction"]), stribeck(buap_robot)):
         q0 = np.array([0.4, 0.5, -0.3])
-        tau = buap.gravity(q0) + 0.95 * friction.static_nm * np.array([1.0, -1.0, 1.0])
+        tau = oracle.gravity(buap, q0) + 0.95 * friction.static_nm * np.array([1.0, -1.0, 1.0])
         plant = Plant(buap, friction, buap_robot["torque_limit_nm"], T_S, SUBSTEPS, q0_rad=q0)
         for _ in range(200):
             plant.step(tau)
@@ -370,7 +377,7 @@ def test_joint_at_rest_breaks_away_above_static_friction(buap_robot, buap, joint
         hold = 0.5 * friction.static_nm
         hold[joint] = 1.05 * friction.static_nm[joint]
         sign = np.array([1.0, -1.0, 1.0])
-        tau = buap.gravity(q0) + sign * hold
+        tau = oracle.gravity(buap, q0) + sign * hold
         plant = Plant(buap, friction, buap_robot["torque_limit_nm"], T_S, SUBSTEPS, q0_rad=q0)
         for _ in range(40):
             plant.step(tau)
@@ -404,9 +411,9 @@ def test_stopping_joint_stays_stopped(buap_robot, buap):
 def test_torque_clamp_at_the_limits(buap_robot, buap):
     limit = np.asarray(buap_robot["torque_limit_nm"])
     plant = Plant(buap, Friction.none(3), limit, T_S, SUBSTEPS, q0_rad=[0.1, 0.2, 0.3])
-    np.testing.assert_array_equal(plant.clamp([1e6, -1e6, 5.0]), [limit[0], -limit[1], limit[2]])
-    np.testing.assert_array_equal(plant.clamp([1.0, -2.0, 3.0]), [1.0, -2.0, 3.0])
-    np.testing.assert_array_equal(plant.clamp(-limit), -limit)
+    inside = Plant(buap, Friction.none(3), limit, T_S, SUBSTEPS)
+    inside.step([1.0, -2.0, 3.0])
+    np.testing.assert_array_equal(inside.tau_applied, [1.0, -2.0, 3.0])
     plant.step([100.0, -100.0, -100.0])
     np.testing.assert_array_equal(plant.tau_applied, [limit[0], -limit[1], -limit[2]])
     # a huge command and the limit itself give the same motion
@@ -415,3 +422,25 @@ def test_torque_clamp_at_the_limits(buap_robot, buap):
     np.testing.assert_array_equal(plant.q, twin.q)
     np.testing.assert_array_equal(plant.qd, twin.qd)
     assert plant.qd[0] > 0 and plant.qd[1] < 0
+
+
+# -- friction: the kernel against the oracle ---------------------------------------------------
+
+
+def test_sliding_friction_kernel_equals_the_oracle(buap_robot):
+    from oracles.friction import sliding
+    from robot_sim_node.friction import FrictionRow, sliding_friction
+
+    friction = stribeck(buap_robot)
+    fr = friction.rows()
+    assert fr.shape == (len(FrictionRow), 3)
+    np.testing.assert_array_equal(fr[FrictionRow.FS], friction.static_nm)
+    np.testing.assert_array_equal(fr[FrictionRow.VS], friction.stribeck_velocity_rad_per_s)
+    rng = np.random.default_rng(12)
+    for _ in range(300):
+        v = rng.normal(scale=0.1, size=3)
+        d = np.sign(v)
+        expected = sliding(friction, v, d)
+        got = [sliding_friction(fr, i, v[i], d[i]) for i in range(3)]
+        np.testing.assert_allclose(got, expected, rtol=1e-14, atol=1e-15)
+    np.testing.assert_array_equal(sliding(friction, np.zeros(3), np.zeros(3)), 0.0)

@@ -8,8 +8,11 @@ import numpy as np
 import pytest
 
 from encoder_node.estimator import BackwardDifference
+from oracles import encoder as oracle
+from rig.base.counter import wrap_int32, wrap_int32_array
+from rig.base.guard import JUMP, check_counts
 from rig.base.robots import load_robot
-from robot_sim_node.encoder import quantize, wrap_int32
+from robot_sim_node.encoder import quantize
 
 INT32_MIN, INT32_MAX = -(2 ** 31), 2 ** 31 - 1
 CPR = [2621440, 4096000, 2621440]  # Table I
@@ -66,11 +69,34 @@ def test_quantize_is_per_joint_and_matches_floor():
 # -- the 32-bit counter --------------------------------------------------------------------
 
 
+EDGES = [INT32_MAX, INT32_MAX + 1, INT32_MIN, INT32_MIN - 1, 0, -1, 2 ** 32, 2 ** 32 + 5]
+
+
 def test_wrap_int32_edges():
-    np.testing.assert_array_equal(
-        wrap_int32([INT32_MAX, INT32_MAX + 1, INT32_MIN, INT32_MIN - 1, 0, -1, 2 ** 32, 2 ** 32 + 5]),
-        [INT32_MAX, INT32_MIN, INT32_MIN, INT32_MAX, 0, -1, 0, 5],
-    )
+    expected = [INT32_MAX, INT32_MIN, INT32_MIN, INT32_MAX, 0, -1, 0, 5]
+    np.testing.assert_array_equal(wrap_int32_array(np.array(EDGES, dtype=np.int64)), expected)
+    np.testing.assert_array_equal(oracle.wrap_int32(EDGES), expected)
+    assert [wrap_int32(np.int64(c)) for c in EDGES] == expected  # the kernel, one integer at a time
+
+
+def test_one_wrap_for_quantize_estimator_and_guard():
+    """The guard's jump check and the estimator's difference take the same wrap: +3 counts through 2³¹."""
+    c0, c1 = np.array([INT32_MAX - 1]), np.array([INT32_MIN + 1])
+    assert check_counts(c1, 1, previous=c0, max_jump_counts=3) == (c1, None)
+    assert check_counts(c1, 1, previous=c0, max_jump_counts=2)[1] == JUMP
+    est = BackwardDifference([CPR[0]], T_S)
+    est.update(c0)
+    _, v = est.update(c1)
+    assert v[0] == pytest.approx(3 * 2 * math.pi / CPR[0] / T_S, rel=1e-12)
+
+
+def test_quantize_kernel_equals_the_oracle():
+    rng = np.random.default_rng(3)
+    cpr = np.array(CPR)
+    for scale in (1e-6, 1.0, 1e3, 1e4, 1e13):
+        for _ in range(200):
+            q = rng.normal(scale=scale, size=3)
+            np.testing.assert_array_equal(quantize(q, cpr), oracle.quantize(q, cpr))
 
 
 @pytest.mark.parametrize("turns", [1e3, 1e4, -1e4, 123456.789])

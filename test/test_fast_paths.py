@@ -1,12 +1,15 @@
-"""The kernel's closed forms and small solves equal the numpy matrix forms (to rounding)."""
+"""The kernels' closed forms and small solves equal the numpy oracles (to rounding)."""
 
 import itertools
 
 import numpy as np
 import pytest
 
+from oracles import dynamics as oracle
+from oracles import laws as law_oracle
 from rig.base.robots import load_robot
 from robot_sim_node.dynamics import build_model
+from robot_sim_node.rigid_body import solve_free
 
 
 @pytest.mark.parametrize("name", ["buap_3dof", "sanchez_2dof"])
@@ -16,8 +19,8 @@ def test_constrained_dynamics_and_mass_bias_match_numpy(name):
     rng = np.random.default_rng(7)
     for _ in range(100):
         q, qd, u = rng.normal(size=n), rng.normal(size=n), rng.normal(size=n)
-        M = model.mass_matrix(q)
-        bias = model.coriolis_matrix(q, qd) @ qd + model.gravity(q)
+        M = oracle.mass_matrix(model, q)
+        bias = oracle.coriolis_matrix(model, q, qd) @ qd + oracle.gravity(model, q)
         M_f, bias_f = model.mass_and_bias(tuple(q), tuple(qd))
         np.testing.assert_allclose(np.array(M_f), M, rtol=1e-13, atol=1e-13)
         np.testing.assert_allclose(np.array(bias_f), bias, rtol=1e-12, atol=1e-12)
@@ -32,8 +35,6 @@ def test_constrained_dynamics_and_mass_bias_match_numpy(name):
 
 
 def test_solve_free_matches_numpy():
-    from rig.base.kernel import solve_free
-
     rng = np.random.default_rng(3)
     for _ in range(100):
         A = rng.normal(size=(3, 3))
@@ -51,7 +52,6 @@ def test_solve_free_matches_numpy():
 
 @pytest.mark.parametrize("law", ["pd", "pd_nocomp", "he1", "he2", "he3", "psi"])
 def test_regulator_scalar_path_matches_control_torque(law):
-    from controller_node.laws import control_torque, saturate
     from controller_node.settings import regulator
     from rig.engines.experiment import load_experiment
 
@@ -62,8 +62,9 @@ def test_regulator_scalar_path_matches_control_torque(law):
     for scale in (0.01, 1.0, 100.0):
         for _ in range(100):
             q, qd = rng.normal(scale=scale, size=3), rng.normal(scale=10 * scale, size=3)
-            raw = control_torque(law, reg.gains, reg.target_rad, q, qd, reg.gravity(q))
+            ghat = law_oracle.gravity(exp.robot["model"], reg.gravity.coefficients_nm, q)
+            raw = law_oracle.control_torque(law, reg.gains, reg.target_rad, q, qd, ghat)
             tau_f, raw_f = reg.command(q, qd)
             np.testing.assert_allclose(raw_f, raw, rtol=1e-13, atol=1e-13)
             np.testing.assert_array_equal(tau_f, np.clip(raw_f, -reg.torque_limit_nm, reg.torque_limit_nm))
-            np.testing.assert_allclose(tau_f, saturate(raw, reg.torque_limit_nm), rtol=1e-13, atol=1e-13)
+            np.testing.assert_allclose(tau_f, law_oracle.saturate(raw, reg.torque_limit_nm), rtol=1e-13, atol=1e-13)

@@ -1,4 +1,8 @@
-"""Control laws: the HE function f, ψ, saturation of every law, PD at the target, settings."""
+"""Control laws: the HE function f, ψ, saturation of every law, PD at the target, settings.
+
+The product's kernels (controller_node/laws.py, rig/base/saturation.py, rig/base/gravity.py)
+against the properties of docs/model.md §2–3 and the numpy oracles of test/oracles/laws.py.
+"""
 
 from __future__ import annotations
 
@@ -10,10 +14,17 @@ import numpy as np
 import pytest
 import yaml
 
-from controller_node.gravity import gravity_buap_3dof, nominal_gravity
-from controller_node.laws import GAIN_KEYS, LAWS, Regulator, control_torque, he_f, psi, saturate
+from controller_node import laws
+from controller_node.gravity import nominal_gravity
+from controller_node.laws import GAIN_KEYS, LAWS, Regulator
 from controller_node.settings import GAIN_PARAMETERS, check, regulator
+from oracles import laws as oracle
+from rig.base import saturation
 from rig.base.robots import load_robot
+
+#: The scalar kernels, elementwise over arrays (each element one kernel call).
+he_f = np.vectorize(laws.he_f, otypes=[float])
+psi = np.vectorize(laws.psi, otypes=[float])
 
 REPO = Path(__file__).resolve().parent.parent
 SQRT2 = math.sqrt(2.0)
@@ -37,7 +48,7 @@ def test_he_f_at_zero_and_slope():
     h = 1e-5
     slope = (he_f(h) - he_f(-h)) / (2 * h)
     assert slope == pytest.approx(math.tanh(0.5), abs=1e-9)
-    assert slope == pytest.approx(0.46212, abs=5e-6)  # MODEL.md §2
+    assert slope == pytest.approx(0.46212, abs=5e-6)  # docs/model.md §2
 
 
 def test_he_f_odd_and_strictly_increasing():
@@ -111,7 +122,12 @@ def test_psi_equals_the_printed_formula():
 
 ROBOT = load_robot("buap_3dof")
 LIMIT = np.asarray(ROBOT["torque_limit_nm"])
-GHAT = nominal_gravity(ROBOT["model"], ROBOT["nominal_gravity_nm"])
+GHAT = nominal_gravity(ROBOT)
+
+
+def ghat(q):
+    """The oracle's ĝ(q) of the robot file's nominal coefficients."""
+    return oracle.gravity(ROBOT["model"], ROBOT["nominal_gravity_nm"], q)
 
 
 def gains_for(law, scale):
@@ -146,7 +162,7 @@ def test_every_law_passes_small_torques_unchanged(law):
         tau, raw = reg.command(q, qd)
         assert np.all(np.abs(raw) < LIMIT)
         np.testing.assert_array_equal(tau, raw)
-        assert np.any(raw != GHAT(q))  # the law did act
+        assert np.any(raw != ghat(q))  # the law did act
 
 
 @pytest.mark.parametrize("law", LAWS)
@@ -162,7 +178,23 @@ def test_config_gains_stay_within_limits(law):
 
 
 def test_saturate_clips_elementwise():
-    np.testing.assert_array_equal(saturate(np.array([20.0, -60.0, 1.0]), LIMIT), [15.0, -50.0, 1.0])
+    x = np.concatenate([LIMIT + 5.0, -LIMIT - 10.0, 0.5 * LIMIT, -LIMIT, LIMIT])
+    limit = np.tile(LIMIT, 5)
+    out = np.empty_like(x)
+    saturation.saturate(x, limit, out)
+    np.testing.assert_array_equal(out, oracle.saturate(x, limit))
+    np.testing.assert_array_equal(out[:3], LIMIT)
+    np.testing.assert_array_equal(out[3:6], -LIMIT)
+
+
+def test_kernels_equal_the_oracles():
+    x = np.concatenate([np.linspace(-30.0, 30.0, 6001), [1e6, -1e6, np.inf, -np.inf]])
+    np.testing.assert_allclose(he_f(x), oracle.he_f(x), rtol=1e-14, atol=1e-16)
+    np.testing.assert_allclose(psi(x), oracle.psi(x), rtol=1e-14, atol=1e-16)
+    rng = np.random.default_rng(25)
+    for _ in range(100):
+        q = rng.uniform(-4, 4, 3)
+        np.testing.assert_allclose(GHAT.torque_nm(q), ghat(q), rtol=1e-15, atol=1e-15)
 
 
 # -- at the target, at rest ---------------------------------------------------------------------
@@ -176,7 +208,7 @@ def test_at_target_at_rest_only_gravity_compensation(law):
         q = rng.uniform(-2.5, 2.5, 3)
         reg = Regulator(law, gains_for(law, 1.0), q, LIMIT, GHAT)
         tau, raw = reg.command(q.copy(), np.zeros(3))
-        expected = np.zeros(3) if law == "pd_nocomp" else gravity_buap_3dof(q, ROBOT["nominal_gravity_nm"])
+        expected = np.zeros(3) if law == "pd_nocomp" else ghat(q)
         np.testing.assert_array_equal(raw, expected)
         np.testing.assert_array_equal(tau, expected)
 
@@ -185,15 +217,35 @@ def test_pd_value_in_degrees():
     """τ = Kp q̃ − Kv q̇ + ĝ with q̃ in deg, q̇ in deg/s (paper 003 eq. 17)."""
     gains = {"kp_nm_per_deg": np.array([0.3, 0.9, 0.045]), "kv_nms_per_deg": np.array([0.0006, 0.01, 0.001])}
     q, qd = np.radians([10.0, 20.0, 30.0]), np.radians([1.0, -2.0, 3.0])
-    g = GHAT(q)
-    tau = control_torque("pd", gains, np.radians([45.0, 45.0, 90.0]), q, qd, g)
+    g = ghat(q)
+    reg = Regulator("pd", gains, np.radians([45.0, 45.0, 90.0]), LIMIT, GHAT)
+    _, tau = reg.command(q, qd)
     expected = gains["kp_nm_per_deg"] * [35.0, 25.0, 60.0] - gains["kv_nms_per_deg"] * [1.0, -2.0, 3.0] + g
     np.testing.assert_allclose(tau, expected, rtol=1e-13)
+    oracle_tau = oracle.control_torque("pd", gains, np.radians([45.0, 45.0, 90.0]), q, qd, g)
+    np.testing.assert_allclose(tau, oracle_tau, rtol=1e-13)
 
 
 def test_regulator_rejects_unknown_law():
     with pytest.raises(ValueError, match="known"):
         Regulator("pid", {}, np.zeros(3), LIMIT, GHAT)
+
+
+def test_regulator_takes_gravity_as_data():
+    """ĝ is a Gravity (kind and coefficients), not a function object."""
+    assert GHAT.coefficients_nm == tuple(ROBOT["nominal_gravity_nm"])
+    with pytest.raises(TypeError, match="Gravity"):
+        Regulator("pd", gains_for("pd", 1.0), np.zeros(3), LIMIT, ghat)
+
+
+def test_gain_rows_follow_the_names():
+    """K's rows are named (GainRow); every law's gains land in the row its name says."""
+    for law in LAWS:
+        gains = {k: np.full(3, float(i + 1)) for i, k in enumerate(GAIN_KEYS[law][1])}
+        K = Regulator(law, gains, np.zeros(3), LIMIT, GHAT).kernel_args[2]
+        for key, value in gains.items():
+            np.testing.assert_array_equal(K[laws.GAIN_ROWS[key]], value)
+        assert np.count_nonzero(K.any(axis=1)) == len(gains)
 
 
 # -- settings.check --------------------------------------------------------------------------------

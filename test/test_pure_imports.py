@@ -1,8 +1,8 @@
 """Every pure core imports with rclpy (and the ROS message packages) unimportable.
 
 The cores are found by globbing the three node packages (every ``*.py`` but
-``node.py``), so a new core module is covered without editing this file; the two
-modules of ``rig`` the cores may use are listed by name. The imports run in a fresh
+``node.py``), so a new core module is covered without editing this file; the modules of
+``rig.base`` the cores may use are listed by name. The imports run in a fresh
 interpreter (``sys.executable``) whose ``sys.meta_path`` refuses the ROS packages.
 """
 
@@ -17,10 +17,11 @@ import pytest
 
 REPO = Path(__file__).resolve().parent.parent
 NODE_PACKAGES = ("robot_sim_node", "encoder_node", "controller_node")
-RIG_CORES = ("rig.base.contract", "rig.base.robots", "rig.base.guard", "rig.base.kernel")
+RIG_CORES = ("rig.base.contract", "rig.base.robots", "rig.base.guard", "rig.base.jit", "rig.base.gravity",
+             "rig.base.saturation", "rig.base.counter")
 EXPECTED = {
-    "robot_sim_node.dynamics", "robot_sim_node.friction", "robot_sim_node.plant",
-    "robot_sim_node.encoder", "robot_sim_node.urdf", "encoder_node.estimator",
+    "robot_sim_node.dynamics", "robot_sim_node.friction", "robot_sim_node.plant", "robot_sim_node.rigid_body",
+    "robot_sim_node.stick_slip", "robot_sim_node.encoder", "robot_sim_node.urdf", "encoder_node.estimator",
     "controller_node.laws", "controller_node.gravity", "controller_node.settings",
     *RIG_CORES,
 }
@@ -57,7 +58,7 @@ print(json.dumps({"results": results, "leaked": leaked}))
 
 
 def core_modules():
-    """Dotted names of every core module: ``<pkg>/**/*.py`` except ``node.py``, plus rig's two."""
+    """Dotted names of every core module: ``<pkg>/**/*.py`` except ``node.py``, plus rig's."""
     names = []
     for pkg in NODE_PACKAGES:
         for path in sorted((REPO / pkg).glob("**/*.py")):
@@ -70,9 +71,9 @@ def core_modules():
     return names + list(RIG_CORES)
 
 
-def import_blocked(modules):
+def import_blocked(modules, blocked=BLOCKED):
     proc = subprocess.run(
-        [sys.executable, "-c", CHILD, json.dumps(BLOCKED), *modules],
+        [sys.executable, "-c", CHILD, json.dumps(blocked), *modules],
         cwd=REPO, capture_output=True, text=True, timeout=120,
     )
     assert proc.returncode == 0, proc.stderr
@@ -105,3 +106,13 @@ def test_the_blocker_works():
     out = import_blocked(["rclpy", "rclpy.node", "robot_sim_node.node"])
     for name, error in out["results"].items():
         assert error is not None and "blocked by the test" in error, name
+
+
+def test_controller_and_estimator_do_not_import_the_emulated_plant():
+    """Only the plant is emulated: a real rig's driver replaces robot_sim_node alone, so the
+    controller's and the estimator's cores import with robot_sim_node unimportable."""
+    modules = [m for m in core_modules() if m.split(".")[0] in ("controller_node", "encoder_node")]
+    assert "controller_node.laws" in modules and "encoder_node.estimator" in modules
+    out = import_blocked(modules, blocked=(*BLOCKED, "robot_sim_node"))
+    for name, error in out["results"].items():
+        assert error is None, f"{name} needs robot_sim_node:\n{error}"

@@ -1,6 +1,6 @@
-"""One config, three engines: the lockstep graph (separate processes), and the batch
-engine give bitwise-identical q, q̇ and τ at every sample; `rig run` records each as a
-bag that an independent reader (rosbags) opens and `rig analyze` reads."""
+"""One config, three engines: the lockstep graph (separate processes) and the batch engine
+record the same bag, message for message and byte for byte; `rig run` records each as a bag
+that an independent reader (rosbags) opens and `rig analyze` reads."""
 
 import json
 import subprocess
@@ -10,10 +10,14 @@ import numpy as np
 import pytest
 
 from rig.base import contract
+from rig.base.robots import load_robot
 from rig.bags.bag import open_bag
 
 pytestmark = pytest.mark.timeout(200)
 DURATION_S = "1.5"
+#: ROS's own control plane, not the experiment's messages: the launcher setting the plant's
+#: ``enabled`` parameter (a wall-clock stamp) and logging. Everything else must match.
+CONTROL_PLANE = ("/parameter_events", "/rosout")
 
 
 def rig_run(*args, domain_id, bag):
@@ -29,28 +33,43 @@ def truth(bag):
     """Per sample k (from the stamp k·T): q, q̇, τ as float64 arrays, the first message of each k."""
     rows = {}
     for m in open_bag(bag).messages([contract.TRUE_JOINT_STATES], decode=True):
-        k = round(contract.stamp_to_ns(m.data.header.stamp) / 2.5e6)
+        k = round(contract.stamp_to_ns(m.data.header.stamp) / (load_robot("buap_3dof")["sample_period_s"] * 1e9))
         rows.setdefault(k, (list(m.data.position), list(m.data.velocity), list(m.data.effort)))
     ks = sorted(rows)
     return ks, np.array([rows[k] for k in ks])
 
 
-def test_lockstep_graph_and_batch_engine_agree_bitwise(domain_id, tmp_path):
+def payloads(bag):
+    """Every message of the bag but the control plane's: topic → serialized payloads in log order."""
+    out = {}
+    for m in open_bag(bag).messages():
+        if m.topic not in CONTROL_PLANE:
+            out.setdefault(m.topic, []).append(bytes(m.data))
+    return out
+
+
+def test_lockstep_graph_and_batch_engine_record_the_same_bag(domain_id, tmp_path):
     lock = rig_run("--mode", "lockstep", domain_id=domain_id, bag=tmp_path / "lockstep")
     batch = rig_run("--mode", "batch", domain_id=domain_id, bag=tmp_path / "batch")
     k_lock, x_lock = truth(tmp_path / "lockstep")
     k_batch, x_batch = truth(tmp_path / "batch")
-    assert k_lock == list(range(601)) and k_batch == k_lock
+    N = round(float(DURATION_S) / load_robot("buap_3dof")["sample_period_s"])
+    assert lock["samples"] == batch["samples"] == N
+    assert k_lock == list(range(N + 1)) and k_batch == k_lock
     assert np.array_equal(x_lock, x_batch), f"max |Δ| = {np.abs(x_lock - x_batch).max()}"
     assert lock["analysis"]["l2_deg"] == pytest.approx(batch["analysis"]["l2_deg"], rel=1e-12)
+    # The whole bags: the same topics, the same number of messages on each, the same bytes.
+    lock_bag, batch_bag = payloads(tmp_path / "lockstep"), payloads(tmp_path / "batch")
+    assert sorted(lock_bag) == sorted(batch_bag)
+    assert {t: len(v) for t, v in lock_bag.items()} == {t: len(v) for t, v in batch_bag.items()}
+    for topic in lock_bag:
+        differ = [k for k, (a, b) in enumerate(zip(lock_bag[topic], batch_bag[topic])) if a != b]
+        assert not differ, f"{topic}: {len(differ)} payloads differ, first at message {differ[0]}"
     # In lockstep the publishers send exactly one message per sample k = 0..N on each topic
     # (nothing flows before the drives are enabled): the bag holds every one of them.
-    counts = {}
-    for m in open_bag(tmp_path / "lockstep").messages():
-        counts[m.topic] = counts.get(m.topic, 0) + 1
     for topic in (contract.ENCODER_COUNTS, contract.JOINT_STATES, contract.TRUE_JOINT_STATES,
                   contract.DEFAULT_COMMAND_TOPIC, contract.controller_topic("torque_raw"), contract.CLOCK):
-        assert counts.get(topic) == 601, (topic, sorted(counts.items()))
+        assert len(lock_bag[topic]) == N + 1, (topic, {t: len(v) for t, v in lock_bag.items()})
 
 
 def test_realtime_run_is_recorded_in_a_bag_rosbags_opens(domain_id, tmp_path):

@@ -43,7 +43,7 @@ KERNEL_DECORATOR = re.compile(r"^@jit(_noalloc)?$", re.MULTILINE)
 
 def kernel_sources(root: Path = SOURCE_ROOT) -> list[Path]:
     """This module and every module of :data:`KERNEL_PACKAGES` that defines a kernel, sorted."""
-    found = {Path(__file__).resolve()}
+    found = {(root / "rig" / "base" / "jit.py").resolve()}
     for pkg in KERNEL_PACKAGES:
         for path in (root / pkg).glob("**/*.py"):
             if KERNEL_DECORATOR.search(path.read_text(encoding="utf-8")):
