@@ -12,5 +12,5 @@ from rig.base.gravity import Gravity
 
 
 def nominal_gravity(robot: dict) -> Gravity:
-    """ĝ of a robot file (as :func:`rig.base.robots.load_robot` returns it): its ``model`` and ``nominal_gravity_nm``."""
+    """ĝ of a robot file (as :func:`rig.base.robots.load_robot` returns it): ``model``, ``nominal_gravity_nm``."""
     return Gravity.of(robot["model"], robot["nominal_gravity_nm"])

@@ -106,7 +106,7 @@ class Buap3DofParams:
     g0_m_per_s2: float = 9.81
 
     @classmethod
-    def from_gravity(cls, gravity_nm, physical: dict) -> "Buap3DofParams":
+    def from_gravity(cls, gravity_nm, physical: dict) -> Buap3DofParams:
         """Build the set from ``physical`` (a robot file's section) and g's coefficients.
 
         (m2·lc2 + m3·l2)·g0 = gravity_nm[0] and m3·lc3·g0 = gravity_nm[1].
@@ -183,7 +183,7 @@ class Sanchez2DofParams:
     g0_m_per_s2: float = 9.81
 
     @classmethod
-    def from_physical(cls, physical: dict) -> "Sanchez2DofParams":
+    def from_physical(cls, physical: dict) -> Sanchez2DofParams:
         f = {k: float(v) for k, v in physical.items()}
         return cls(
             m1_kg=f["m1_kg"], m2_kg=f["m2_kg"], I1_kgm2=f["I1_kgm2"], I2_kgm2=f["I2_kgm2"],

@@ -89,7 +89,7 @@ class Friction:
     stribeck_velocity_rad_per_s: np.ndarray
 
     @classmethod
-    def from_dict(cls, d: dict, scale: float = 1.0) -> "Friction":
+    def from_dict(cls, d: dict, scale: float = 1.0) -> Friction:
         """From a robot file's ``friction`` section; ``scale`` multiplies every torque."""
         return cls(
             viscous_nms_per_rad=scale * np.asarray(d["viscous_nms_per_rad"], dtype=float),
@@ -99,7 +99,7 @@ class Friction:
         )
 
     @classmethod
-    def none(cls, n: int) -> "Friction":
+    def none(cls, n: int) -> Friction:
         z = np.zeros(n)
         return cls(z, z, z, np.ones(n))
 

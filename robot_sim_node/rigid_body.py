@@ -198,7 +198,7 @@ def constrained_dynamics(kind, c, q, qd, u, stuck, out):
             if stuck[0]:
                 out[0] = 0.0
             return
-        m11, m22, m23, bias1, bias2, bias3 = _buap(c, q, qd)
+        m11, m22, _, bias1, bias2, bias3 = _buap(c, q, qd)
         out[0] = 0.0 if stuck[0] else (u[0] - bias1) / m11
         out[1] = 0.0 if stuck[1] else (u[1] - bias2) / m22
         out[2] = 0.0 if stuck[2] else (u[2] - bias3) / c[BuapConstant.M33]
@@ -206,7 +206,7 @@ def constrained_dynamics(kind, c, q, qd, u, stuck, out):
         if not (stuck[0] or stuck[1]):
             forward_dynamics(kind, c, q, qd, u, out)
             return
-        m11, m12, bias1, bias2 = _sanchez(c, q, qd)
+        m11, _, bias1, bias2 = _sanchez(c, q, qd)
         out[0] = 0.0 if stuck[0] else (u[0] - bias1) / m11
         out[1] = 0.0 if stuck[1] else (u[1] - bias2) / c[SanchezConstant.M22]
 

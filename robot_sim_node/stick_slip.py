@@ -30,7 +30,6 @@ import numpy as np
 
 from rig.base.jit import jit, jit_noalloc
 from rig.base.saturation import saturate
-
 from robot_sim_node.friction import FrictionRow, sliding_friction
 from robot_sim_node.rigid_body import _solve_free, constrained_dynamics, forward_dynamics, mass_and_bias
 

@@ -1,4 +1,5 @@
-"""The batch engine (rig.engines.batch), the experiment loader (rig.engines.experiment) and the indices (rig.analysis.metrics)."""
+"""The batch engine (rig.engines.batch), the experiment loader (rig.engines.experiment) and the
+indices (rig.analysis.metrics)."""
 
 import copy
 import math
@@ -8,10 +9,10 @@ import pytest
 import yaml
 
 from rig.analysis import metrics
+from rig.base.errors import ConfigError
+from rig.base.robots import config_dir, load_robot
 from rig.engines.batch import Influences, run_experiment
 from rig.engines.experiment import load_experiment, load_plant_overrides
-from rig.base.robots import config_dir, load_robot
-from rig.base.errors import ConfigError
 
 SHORT = 0.25  # s: 100 samples
 
@@ -245,14 +246,14 @@ def test_result_indices_match_the_arrays():
     assert r.l2_deg(0.0, 1.0) == pytest.approx(math.sqrt(np.mean(np.sum(err ** 2, axis=1))), rel=1e-12)
     assert r.steady_error_deg == pytest.approx(err[-40:].mean(axis=0))
     with pytest.raises(ValueError):
-        r.l2_4_5_deg  # a 1 s run has no 4–5 s window
+        _ = r.l2_4_5_deg  # a 1 s run has no 4–5 s window
 
 
 # -- bags ------------------------------------------------------------------------------------
 
 def test_a_batch_run_writes_a_bag_of_the_graph_topics(tmp_path):
-    from rig.base import contract
     from rig.bags.bag import open_bag
+    from rig.base import contract
 
     r = run_experiment("buap_45_45_90", law="he1", duration_s=0.05)
     path = r.to_bag(tmp_path / "run")
@@ -300,6 +301,6 @@ def test_bad_calibration_file(tmp_path):
     d = copy.deepcopy(d)
     d["friction"]["coulomb_nm"] = [1.0, 2.0]
     p.write_text(yaml.safe_dump(d))
-    with pytest.raises(ConfigError, match="friction.coulomb_nm") as info:
+    with pytest.raises(ConfigError, match=r"friction\.coulomb_nm") as info:
         load_plant_overrides(p)
     assert "\n" not in str(info.value)

@@ -1,7 +1,8 @@
 """Dynamics and plant: closed forms, invariants, Pinocchio cross-check, friction, clamp.
 
 docs/model.md §1 (3-DOF arm) and §3 (2-DOF robot). The matrix forms are the oracles of
-``test/oracles/dynamics.py``; the product runs the kernels of ``robot_sim_node/rigid_body.py``. Every random state comes from a seeded
+``test/oracles/dynamics.py``; the product runs the kernels of ``robot_sim_node/rigid_body.py``.
+Every random state comes from a seeded
 numpy Generator.
 """
 
@@ -13,9 +14,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from oracles import dynamics as oracle
 from oracles.dynamics import energy, kinetic_energy
+
 from rig.base.robots import load_robot
 from robot_sim_node.dynamics import Buap3Dof, Sanchez2Dof, build_model
 from robot_sim_node.friction import Friction
@@ -274,7 +275,7 @@ def test_energy_conserved_without_friction_or_torque(buap_robot, buap):
     drift = 0.0
     zero = np.zeros(3)
     moved = 0.0
-    for _ in range(int(round(10.0 / T_S))):
+    for _ in range(round(10.0 / T_S)):
         plant.step(zero)
         drift = max(drift, abs(energy(buap, plant.q, plant.qd) - e0))
         moved = max(moved, abs(plant.q[1] - 0.8))
@@ -429,6 +430,7 @@ def test_torque_clamp_at_the_limits(buap_robot, buap):
 
 def test_sliding_friction_kernel_equals_the_oracle(buap_robot):
     from oracles.friction import sliding
+
     from robot_sim_node.friction import FrictionRow, sliding_friction
 
     friction = stribeck(buap_robot)

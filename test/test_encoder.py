@@ -6,9 +6,9 @@ import math
 
 import numpy as np
 import pytest
+from oracles import encoder as oracle
 
 from encoder_node.estimator import BackwardDifference
-from oracles import encoder as oracle
 from rig.base.counter import wrap_int32, wrap_int32_array
 from rig.base.guard import JUMP, check_counts
 from rig.base.robots import load_robot
@@ -121,7 +121,7 @@ def test_first_sample_velocity_is_zero_and_position_is_the_count():
     np.testing.assert_array_equal(v, 0.0)
     np.testing.assert_allclose(q, 2 * np.pi * np.asarray(counts) / np.asarray(CPR), rtol=1e-15)
     est.reset()
-    q2, v2 = est.update([1, 1, 1])
+    _, v2 = est.update([1, 1, 1])
     np.testing.assert_array_equal(v2, 0.0)  # after a reset: a first sample again
 
 

@@ -4,9 +4,9 @@ import itertools
 
 import numpy as np
 import pytest
-
 from oracles import dynamics as oracle
 from oracles import laws as law_oracle
+
 from rig.base.robots import load_robot
 from robot_sim_node.dynamics import build_model
 from robot_sim_node.rigid_body import solve_free

@@ -83,7 +83,8 @@ def test_batch_loop_equals_the_node_objects_stepped_one_by_one():
     exp = prepare("buap_45_45_90", "he2", None)
     robot = exp.robot
     draws = draw(5, robot["counts_per_rev"], robot["torque_limit_nm"], **INFLUENCES)
-    plant = Plant(build_model(robot), draws.friction(Friction.from_dict(exp.plant["friction"], exp.plant["friction_scale"])),
+    friction = draws.friction(Friction.from_dict(exp.plant["friction"], exp.plant["friction_scale"]))
+    plant = Plant(build_model(robot), friction,
                   robot["torque_limit_nm"], robot["sample_period_s"], exp.plant["substeps"], q0_rad=draws.q0_rad)
     est = BackwardDifference(robot["counts_per_rev"], robot["sample_period_s"])
     reg = regulator(exp.controller, robot)
@@ -131,7 +132,8 @@ def _project_imports(path: Path) -> set:
         if isinstance(node, ast.ImportFrom):
             base = node.module or ""
             if node.level:
-                base = ".".join(package.split(".")[:len(package.split(".")) - node.level + 1] + ([base] if base else []))
+                parts = package.split(".")[:len(package.split(".")) - node.level + 1]
+                base = ".".join([*parts, base] if base else parts)
             out.add(base)
         elif isinstance(node, ast.Import):
             out.update(a.name for a in node.names)

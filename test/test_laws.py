@@ -13,12 +13,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from oracles import laws as oracle
 
 from controller_node import laws
 from controller_node.gravity import nominal_gravity
 from controller_node.laws import GAIN_KEYS, LAWS, Regulator
 from controller_node.settings import GAIN_PARAMETERS, check, regulator
-from oracles import laws as oracle
 from rig.base import saturation
 from rig.base.robots import load_robot
 

@@ -9,9 +9,9 @@ import sys
 import numpy as np
 import pytest
 
+from rig.bags.bag import open_bag
 from rig.base import contract
 from rig.base.robots import load_robot
-from rig.bags.bag import open_bag
 
 pytestmark = pytest.mark.timeout(200)
 DURATION_S = "1.5"
@@ -93,9 +93,9 @@ def test_realtime_run_is_recorded_in_a_bag_rosbags_opens(domain_id, tmp_path):
 def test_graph_runner_equals_batch_with_influences_and_calibration():
     """rig.engines.lockstep.run_experiment (what `rig reproduce --via-graph` runs) against the batch
     engine, with every stochastic influence on and the calibrated plant: same bits."""
+    from rig.base.robots import config_dir
     from rig.engines import batch, lockstep
     from rig.engines.experiment import load_plant_overrides
-    from rig.base.robots import config_dir
 
     calib = load_plant_overrides(config_dir() / "calibration" / "buap_3dof.yaml")
     kw = dict(duration_s=0.75, seed=7, plant_overrides=calib,
@@ -109,9 +109,9 @@ def test_graph_runner_equals_batch_with_influences_and_calibration():
 
 
 def test_rig_run_with_the_calibration_runs_the_calibrated_plant(domain_id, tmp_path):
+    from rig.base.robots import config_dir
     from rig.engines import batch
     from rig.engines.experiment import load_plant_overrides
-    from rig.base.robots import config_dir
 
     calib = config_dir() / "calibration" / "buap_3dof.yaml"
     out = subprocess.run([sys.executable, "-m", "rig.cli", "run", "--json", "--duration", "0.5", "--no-record",

@@ -71,7 +71,7 @@ class Influences:
             raise ValueError(reason)
 
     @classmethod
-    def of(cls, value) -> "Influences":
+    def of(cls, value) -> Influences:
         """From None (all off), an Influences, or a dict of some of its fields."""
         if value is None:
             return cls()
@@ -247,7 +247,7 @@ def run_experiment(config, law=None, target_deg=None, duration_s: float = 5.0, s
     estimator = BackwardDifference(robot["counts_per_rev"], T)  # as encoder_node
     reg = regulator(exp.controller, robot)  # as controller_node
 
-    N = int(round(duration_s / T))
+    N = round(duration_s / T)
     arr = {k: np.empty((N, n)) for k in ("q", "qd", "tau_applied")}
     sensed = {k: np.empty((N + 1, n)) for k in ("q_est", "qd_est", "tau_cmd", "tau_raw")}
     sensed["counts"] = np.empty((N + 1, n), dtype=np.int64)

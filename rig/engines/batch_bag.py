@@ -6,7 +6,6 @@ import json
 
 from rig.bags.bag import BagWriter, Serializer, _stamp, float64_array, joint_state, qos_dict
 from rig.base import contract
-from rig.engines.batch import Sample
 
 
 def write_result(result, path, start_ns: int = 0) -> str:
@@ -20,7 +19,7 @@ def write_result(result, path, start_ns: int = 0) -> str:
     at k = 0. Returns the bag path.
     """
     ser = Serializer()
-    T_ns = int(round(result.period_s * 1e9))
+    T_ns = round(result.period_s * 1e9)
     names = list(result.joint_names)
     status_topic = contract.controller_topic(contract.CONTROLLER_STATUS)
     torque_topic = contract.controller_topic(contract.CONTROLLER_TORQUE)
@@ -44,18 +43,15 @@ def write_result(result, path, start_ns: int = 0) -> str:
             q, qd = (result.q_final, result.qd_final) if final else (result.q[k], result.qd[k])
             w.write(contract.TRUE_JOINT_STATES, t, ser("sensor_msgs/msg/JointState", joint_state(
                 t, names, q, qd, result.tau_applied[k - 1] if k else zero)))
-            sample = result.final_sample if final else _sample(result, k)
-            if sample is None:
+            sample = result.final_sample if final else None
+            if final and sample is None:
                 break
+            counts, q_est, qd_est, tau_cmd, tau_raw = (
+                (sample.counts, sample.q_est, sample.qd_est, sample.tau_cmd, sample.tau_raw) if final else
+                (result.counts[k], result.q_est[k], result.qd_est[k], result.tau_cmd[k], result.tau_raw[k]))
             w.write(contract.ENCODER_COUNTS, t, ser("std_msgs/msg/Int32MultiArray", {
-                "layout": {"dim": [], "data_offset": 0}, "data": [int(c) for c in sample.counts]}))
-            w.write(contract.JOINT_STATES, t, ser("sensor_msgs/msg/JointState", joint_state(
-                t, names, sample.q_est, sample.qd_est)))
-            w.write(torque_topic, t, ser("std_msgs/msg/Float64MultiArray", float64_array(sample.tau_cmd)))
-            w.write(raw_topic, t, ser("std_msgs/msg/Float64MultiArray", float64_array(sample.tau_raw)))
+                "layout": {"dim": [], "data_offset": 0}, "data": [int(c) for c in counts]}))
+            w.write(contract.JOINT_STATES, t, ser("sensor_msgs/msg/JointState", joint_state(t, names, q_est, qd_est)))
+            w.write(torque_topic, t, ser("std_msgs/msg/Float64MultiArray", float64_array(tau_cmd)))
+            w.write(raw_topic, t, ser("std_msgs/msg/Float64MultiArray", float64_array(tau_raw)))
     return str(path)
-
-
-def _sample(result, k: int):
-    """Sample k's counts, estimate and command from the result's arrays."""
-    return Sample(result.counts[k], result.q_est[k], result.qd_est[k], result.tau_cmd[k], result.tau_raw[k])

@@ -114,10 +114,11 @@ def static_rest_error(exp, overrides: dict, guess_deg) -> list:
     nominal = robot["nominal_gravity_nm"]
     true = overrides.get("gravity_nm") or nominal
     fc = np.asarray(overrides["friction"]["coulomb_nm"])
+    ghat, g = Gravity.of(robot["model"], nominal), Gravity.of(robot["model"], true)
 
     def f(e_deg):
         q = qd - np.radians(e_deg)
-        hold = kp * e_deg + Gravity.of(robot["model"], nominal).torque_nm(q) - Gravity.of(robot["model"], true).torque_nm(q)
+        hold = kp * e_deg + ghat.torque_nm(q) - g.torque_nm(q)
         return hold - fc * np.sign(np.asarray(guess_deg))
 
     sol, info, ok, _ = fsolve(f, np.asarray(guess_deg, dtype=float), full_output=True)

@@ -36,7 +36,7 @@ def coriolis_matrix(model, q, qd):
     """C(q, q̇), shape (n, n) [kg·m²/s], Christoffel form."""
     if model.n == 2:
         return _sanchez_coriolis(model, q, qd)
-    p, I2x, I2y, I2z, I3x, I3y, I3z = _buap_groups(model)
+    p, I2x, _, I2z, I3x, _, I3z = _buap_groups(model)
     m2, m3, l2, lc2, lc3 = p.m2_kg, p.m3_kg, p.l2_m, p.lc2_m, p.lc3_m
     d1, d2, d3 = qd[0], qd[1], qd[2]
     s2, c2 = math.sin(q[1]), math.cos(q[1])

@@ -51,7 +51,8 @@ def control_torque(law: str, gains: dict, q_d_rad, q_rad, qd_rad_per_s, gravity_
         return tau if law == "pd_nocomp" else tau + gravity_nm
     if law in HE_LAMBDA_PER_DEG:
         lam = HE_LAMBDA_PER_DEG[law]
-        return gains["kp_nm"] * he_f(lam * e * DEG) - gains["kv_nm"] * he_f(gains["alpha_s_per_deg"] * v * DEG) + gravity_nm
+        damping = gains["kv_nm"] * he_f(gains["alpha_s_per_deg"] * v * DEG)
+        return gains["kp_nm"] * he_f(lam * e * DEG) - damping + gravity_nm
     if law == "psi":
         return gains["kp_nm"] * psi(e) - gains["kv_nm"] * psi(v) + gravity_nm
     raise ValueError(f"unknown law {law!r}")
