@@ -75,7 +75,7 @@ class Gravity:
         object.__setattr__(self, "coefficients_nm", coefficients)
 
     @classmethod
-    def of(cls, model: str, coefficients_nm) -> "Gravity":
+    def of(cls, model: str, coefficients_nm) -> Gravity:
         """From a robot file's ``model`` name and coefficients (e.g. ``nominal_gravity_nm``)."""
         if model not in MODEL_KINDS:
             raise ValueError(f"unknown model {model!r} (known: {', '.join(MODEL_KINDS)})")
