@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from rig.studies import sweep as sw
+from rig.studies.sweep import run as sw_run
 from rig.base.errors import ConfigError
 
 BASE = {
@@ -168,13 +169,13 @@ def test_resume_runs_nothing_twice(tmp_path, monkeypatch):
     spec = spec_of()
     out = tmp_path / "out"
     calls = []
-    real = sw._run_one
+    real = sw_run.run_one
 
     def counting(run):
         calls.append(run["run_key"])
         return real(run)
 
-    monkeypatch.setattr(sw, "_run_one", counting)
+    monkeypatch.setattr(sw_run, "run_one", counting)
     first = sw.sweep(spec, out, workers=0, limit=2, progress=False)
     assert first.ran == 2 and len(first.rows) == 2 and len(calls) == 2
     with pytest.raises(RuntimeError, match="--resume"):
@@ -200,7 +201,7 @@ def test_resume_after_a_crash_keeps_the_flushed_rows(tmp_path, monkeypatch):
     spec = spec_of()
     out = tmp_path / "out"
     n = {"calls": 0}
-    real = sw._run_one
+    real = sw_run.run_one
 
     def crashing(run):
         n["calls"] += 1
@@ -208,10 +209,10 @@ def test_resume_after_a_crash_keeps_the_flushed_rows(tmp_path, monkeypatch):
             raise KeyboardInterrupt
         return real(run)
 
-    monkeypatch.setattr(sw, "_run_one", crashing)
+    monkeypatch.setattr(sw_run, "run_one", crashing)
     got = sw.sweep(spec, out, workers=0, chunk=1, progress=False)
     assert got.interrupted and len(got.rows) == 3
-    monkeypatch.setattr(sw, "_run_one", real)
+    monkeypatch.setattr(sw_run, "run_one", real)
     rest = sw.sweep(spec, out, workers=0, resume=True, progress=False)
     assert rest.ran == 2 and len(rest.rows) == 5 and len({r["run_key"] for r in rest.rows}) == 5
 
@@ -221,21 +222,21 @@ def test_a_lost_worker_stops_the_sweep_and_resume_finishes_it(tmp_path, monkeypa
 
     spec = spec_of()
     out = tmp_path / "out"
-    real = sw._run_one
+    real = sw_run.run_one
 
     def dying(run):
         if run["point"] == 2:
             os._exit(1)   # the worker process dies (the pool's workers fork from this process)
         return real(run)
 
-    monkeypatch.setattr(sw, "_run_one", dying)
+    monkeypatch.setattr(sw_run, "run_one", dying)
     with pytest.raises(RuntimeError) as info:
         sw.sweep(spec, out, workers=1, chunk=1, progress=False)
     text = str(info.value)
     assert "\n" not in text and "BrokenProcessPool" in text and "--resume continues" in text
     kept = sw.read_table(out)
     assert 1 <= len(kept) <= 3 and all(r["point"] != 2 for r in kept)
-    monkeypatch.setattr(sw, "_run_one", real)
+    monkeypatch.setattr(sw_run, "run_one", real)
     rest = sw.sweep(spec, out, workers=1, resume=True, progress=False)
     assert rest.ran == 5 - len(kept) and len(rest.rows) == 5
 
@@ -271,14 +272,14 @@ def test_nan_and_engine_errors_are_rows_not_gaps(tmp_path, monkeypatch):
     m = sw.measure(r, robot)
     assert m["status"] == "nan" and "t = 0.0175 s" in m["message"] and m["l2_0_5_deg"] is None
 
-    real = sw._result_of
+    real = sw_run.result_of
 
     def failing(run):
         if run["values"].get("kv_nm[0]") == 3.0:
             raise np.linalg.LinAlgError("Singular matrix")
         return real(run)
 
-    monkeypatch.setattr(sw, "_result_of", failing)
+    monkeypatch.setattr(sw_run, "result_of", failing)
     got = sw.sweep(spec_of(), tmp_path / "out", workers=0, progress=False)
     status = [(r["point"], r["status"]) for r in got.rows]
     assert status == [(-1, "ok"), (0, "ok"), (1, "ok"), (2, "error"), (3, "error")]

@@ -22,7 +22,7 @@ COMMAND_MODULES = (
     "rig.analysis.analysis",   # analyze, compare
     "rig.studies.reproduce",  # reproduce
     "rig.studies.calibrate",  # calibrate
-    "rig.studies.sweep",      # sweep
+    "rig.cli.sweep",          # sweep
     "rig.studies.bench",      # bench
 )
 
