@@ -13,9 +13,9 @@ import re
 import numpy as np
 import pytest
 
+from rig.base.errors import ConfigError
 from rig.studies import sweep as sw
 from rig.studies.sweep import run as sw_run
-from rig.base.errors import ConfigError
 
 BASE = {
     "experiments": ["buap_45_45_90"],
@@ -107,6 +107,70 @@ def test_spec_error_names_the_file_through_the_cli(tmp_path, capsys):
     assert err.count("\n") == 0
     assert err.startswith("rig: error: ") and f"{f}: parameters.kv_nm[0].values: a value is given twice" in err
     assert not (tmp_path / "out").exists()
+
+
+
+def test_every_key_of_the_schema_is_documented_and_nothing_else():
+    """The spec table of docs/sweeps.md names exactly the keys of :data:`KEYS`."""
+    from pathlib import Path
+
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "sweeps.md").read_text()
+    table = doc.split("| key | default | meaning |", 1)[1].split("\n\n", 1)[0]
+    documented = set()
+    for line in table.splitlines()[2:]:
+        documented |= set(re.findall(r"`([a-z_0-9]+)`", line.split("|")[1]))
+    assert documented == {k.name for k in sw.KEYS}
+    assert all(k.type and k.allowed and k.description for k in sw.KEYS)
+
+
+def test_the_sweeps_node_parameters_agree_with_the_nodes_checks():
+    """What :func:`node_parameter` states is what the experiment loader, the controller's check and the
+    influences refuse: the bounds pass, just outside them fails."""
+    import copy
+
+    from controller_node.settings import check
+    from rig.base.robots import read_yaml
+    from rig.engines.batch import Influences
+    from rig.engines.experiment import CONTROLLER, PLANT, load_experiment, resolve
+    from robot_sim_node.influences import NAMES
+
+    exp = load_experiment("buap_45_45_90")
+    robot = exp.robot
+    assert sw.node_parameter(CONTROLLER, "no_such", robot) is None
+    assert sw.node_parameter(PLANT, "he1.kv_nm", robot) is None
+    for law in sw.node_parameter(CONTROLLER, "law", robot).choices:
+        for name in sw.gain_parameters(law).values():
+            par = sw.node_parameter(CONTROLLER, name, robot)
+            values = {**exp.controller, "law": law}
+            assert check({**values, name: [par.lo] * robot["n"]}, robot) is None
+            assert ">= 0" in check({**values, name: [par.lo - 0.5] + [par.lo] * (robot["n"] - 1)}, robot)
+    target = sw.node_parameter(CONTROLLER, "target_deg", robot)
+    assert check({**exp.controller, "target_deg": list(target.hi)}, robot) is None
+    assert check({**exp.controller, "target_deg": [target.hi[0] + 1.0] + list(target.hi[1:])}, robot)
+
+    raw = read_yaml(resolve("buap_45_45_90"))
+    for name in ("substeps", "friction_scale"):
+        par = sw.node_parameter(PLANT, name, robot)
+        cast = int if par.type == "integer" else float
+        for v, ok in ((par.lo, True), (par.hi, True), (par.lo - 1, False), (par.hi + 1, False)):
+            data = copy.deepcopy(raw)
+            data.setdefault(PLANT, {}).setdefault("ros__parameters", {})[name] = cast(v)
+            if ok:
+                assert load_experiment(data).plant[name] == v
+            else:
+                with pytest.raises(ConfigError):
+                    load_experiment(data)
+    for name in NAMES:
+        par = sw.node_parameter(PLANT, name, robot)
+        Influences.of({name: par.lo})
+        with pytest.raises(ValueError):
+            Influences.of({name: par.lo - 0.1})
+        if par.hi is None:
+            Influences.of({name: 1e3})         # unbounded above: a large size is accepted
+        else:
+            Influences.of({name: par.hi})
+            with pytest.raises(ValueError):
+                Influences.of({name: par.hi + 0.1})
 
 
 # -- expansion -----------------------------------------------------------------------------------
@@ -230,8 +294,11 @@ def test_a_lost_worker_stops_the_sweep_and_resume_finishes_it(tmp_path, monkeypa
         return real(run)
 
     monkeypatch.setattr(sw_run, "run_one", dying)
+    before = {p.pid for p in children()}
     with pytest.raises(RuntimeError) as info:
         sw.sweep(spec, out, workers=1, chunk=1, progress=False)
+    assert {p.pid for p in children()} <= before          # the broken pool was shut down
+    assert not (out / sw.table.PARTS).exists()            # and its rows merged into the table
     text = str(info.value)
     assert "\n" not in text and "BrokenProcessPool" in text and "--resume continues" in text
     kept = sw.read_table(out)

@@ -50,6 +50,6 @@ def one_or_list(path, key, v, single: type) -> list:
 
 
 def unique(path, key, values, what) -> None:
-    """Refuse a list that names a value twice: ``"a {what} is named twice: [...]"``."""
+    """Refuse a list that names a value twice: ``"{what} is named twice: [...]"`` (``what``: "a law")."""
     if len(set(values)) != len(values):
-        raise ConfigError(path, key, f"a {what} is named twice: {values}")
+        raise ConfigError(path, key, f"{what} is named twice: {values}")

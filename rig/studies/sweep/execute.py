@@ -73,7 +73,7 @@ def sweep(spec: Spec, out, workers=None, scheduler=None, resume=False, limit=Non
             drive.run()
     except KeyboardInterrupt:
         interrupted = True
-    except Exception as exc:  # a lost worker, a scheduler gone: keep what finished, say how to go on
+    except Exception as exc:  # noqa: BLE001 - a lost worker, a scheduler gone: keep what finished, say how to go on
         failure = exc
     finally:
         writer.flush()

@@ -28,7 +28,7 @@ def points(spec: Spec) -> list:
         return [] if spec.baseline else [{}]
     if spec.sample == "grid":
         grids = [p.grid() for p in spec.parameters]
-        return [dict(zip((p.name for p in spec.parameters), combo)) for combo in itertools.product(*grids)]
+        return [dict(zip((p.name for p in spec.parameters), combo, strict=True)) for combo in itertools.product(*grids)]
     rng = np.random.default_rng(spec.sample_seed)
     # Point by point: a larger count keeps the first points (and --resume reuses their runs).
     return [{p.name: p.draw(rng) for p in spec.parameters} for _ in range(spec.count)]

@@ -17,13 +17,13 @@ import re
 from dataclasses import dataclass
 
 import numpy as np
+
 from controller_node.laws import GAIN_KEYS, LAWS
 from controller_node.settings import GAIN_PARAMETERS
-from robot_sim_node.influences import NAMES as INFLUENCE_NAMES
-
 from rig.base.errors import ConfigError
 from rig.engines.experiment import CONTROLLER, PLANT
 from rig.studies.sweep.checks import listed, number
+from robot_sim_node.influences import NAMES as INFLUENCE_NAMES
 
 #: How a parameter's values are given: grids (usable by both samplers) and random draws.
 GRID_KINDS = ("values", "linspace", "logspace")
@@ -66,8 +66,7 @@ class NodeParameter:
 
     def bounds(self, joint=None) -> tuple:
         """(lo, hi) of one joint (or of the one value)."""
-        pick = (lambda b: b[joint] if isinstance(b, tuple) else b)
-        return pick(self.lo), pick(self.hi)
+        return tuple(b[joint] if isinstance(b, tuple) else b for b in (self.lo, self.hi))
 
 
 def node_parameter(node: str, name: str, robot: dict) -> NodeParameter | None:

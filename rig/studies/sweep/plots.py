@@ -33,12 +33,12 @@ def write_plots(out: Path, rows, spec: Spec) -> list:
         for idx in spec.plot_index:
             fig, axes = plt.subplots(len(groups), len(laws), figsize=(5.0 * len(laws), 4.2 * len(groups)),
                                      squeeze=False)
-            for ax, (group, law) in zip(axes.flat, ((g, law) for g in groups for law in laws)):
+            for ax, (group, law) in zip(axes.flat, [(g, law) for g in groups for law in laws], strict=True):
                 _heatmap_panel(fig, ax, stats, spec, idx, group, law)
             files.append(_save(plt, fig, out / f"heatmap_{idx}.png"))
     if groups and any(s["l2_4_5_deg"] is not None for s in stats):
         fig, axes = plt.subplots(1, len(groups), figsize=(5.5 * len(groups), 4.4), squeeze=False)
-        for ax, group in zip(axes[0], groups):
+        for ax, group in zip(axes[0], groups, strict=True):
             for i, law in enumerate(laws):
                 _pareto_law(ax, [s for s in stats if s["group"] == group and s["law"] == law], law, f"C{i}")
             ax.set_yscale("log")

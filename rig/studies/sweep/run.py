@@ -87,7 +87,7 @@ def measure(result, robot) -> dict:
     per_joint = (idx["steady_error_deg"], np.abs(result.tau_applied).max(axis=0),
                  (np.abs(result.tau_raw) >= limit[None, :]).mean(axis=0))
     for j in range(n):
-        for name, values in zip(JOINT_COLUMNS, per_joint):
+        for name, values in zip(JOINT_COLUMNS, per_joint, strict=True):
             out[f"{name}[{j}]"] = float(values[j])
     return out
 

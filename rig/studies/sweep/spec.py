@@ -13,9 +13,9 @@ from __future__ import annotations
 
 import copy
 import re
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
 
 from rig.base.errors import ConfigError
 from rig.base.robots import read_yaml
@@ -121,7 +121,7 @@ def _experiments(ctx, v):
     for i, e in enumerate(one_or_list(ctx.path, "experiments", v, str)):
         exp = _experiment(ctx, f"experiments[{i}]", e)
         out.append((Path(e).stem, exp))
-    unique(ctx.path, "experiments", [label for label, _ in out], "experiment")
+    unique(ctx.path, "experiments", [label for label, _ in out], "an experiment")
     robots = {exp.robot["name"] for _, exp in out}
     if len(robots) > 1:
         raise ctx.error("experiments", f"every experiment of a sweep must use one robot, got {sorted(robots)}")
@@ -155,7 +155,7 @@ def _laws(ctx, v):
     for i, law in enumerate(laws):
         if law not in known:
             raise ctx.error(f"laws[{i}]", f"unknown law {law!r} (known: {', '.join(known)})")
-    unique(ctx.path, "laws", laws, "law")
+    unique(ctx.path, "laws", laws, "a law")
     return laws
 
 
@@ -243,7 +243,7 @@ def _seeds(ctx, v):
         return list(range(start, start + number(ctx.path, "seeds.count", v["count"], lo=1, hi=100000, integer=True)))
     seeds = [number(ctx.path, f"seeds[{i}]", s, lo=0, integer=True)
              for i, s in enumerate(one_or_list(ctx.path, "seeds", v, int))]
-    unique(ctx.path, "seeds", seeds, "seed")
+    unique(ctx.path, "seeds", seeds, "a seed")
     return seeds
 
 
@@ -403,7 +403,7 @@ def load_spec(source) -> Spec:
         if k not in known:
             raise ctx.error(str(k), f"unknown key (known: {', '.join(known)})")
     for key in KEYS:
-        ctx.got[key.name] = key.check(ctx, data[key.name] if key.name in data else key.default)
+        ctx.got[key.name] = key.check(ctx, data.get(key.name, key.default))
         for rule in RULES.get(key.name, ()):
             rule(ctx)
     spec = _spec_of(ctx, data)

@@ -7,6 +7,7 @@ so an interrupted sweep loses nothing finished; :func:`consolidate` merges the p
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import os
 import time
@@ -119,8 +120,6 @@ def consolidate(out: Path, spec: Spec, runs) -> list:
     if parts.is_dir():
         for p in parts.glob("part-*.parquet"):
             p.unlink()
-        try:
+        with contextlib.suppress(OSError):   # not empty: something else was put there
             parts.rmdir()
-        except OSError:
-            pass
     return rows
