@@ -6,16 +6,23 @@ on two cores; the one 5 s grid (for the 4-5 s index, the Pareto plot and the bag
 three runs.
 """
 
+import copy
 import json
 import math
 import re
+from pathlib import Path
 
 import numpy as np
 import pytest
 
+from controller_node.settings import check
 from rig.base.errors import ConfigError
+from rig.base.robots import config_dir, read_yaml
+from rig.engines.batch import Influences
+from rig.engines.experiment import CONTROLLER, PLANT, load_experiment, resolve
 from rig.studies import sweep as sw
 from rig.studies.sweep import run as sw_run
+from robot_sim_node.influences import NAMES
 
 BASE = {
     "experiments": ["buap_45_45_90"],
@@ -112,8 +119,6 @@ def test_spec_error_names_the_file_through_the_cli(tmp_path, capsys):
 
 def test_every_key_of_the_schema_is_documented_and_nothing_else():
     """The spec table of docs/sweeps.md names exactly the keys of :data:`KEYS`."""
-    from pathlib import Path
-
     doc = (Path(__file__).resolve().parents[1] / "docs" / "sweeps.md").read_text()
     table = doc.split("| key | default | meaning |", 1)[1].split("\n\n", 1)[0]
     documented = set()
@@ -126,14 +131,6 @@ def test_every_key_of_the_schema_is_documented_and_nothing_else():
 def test_the_sweeps_node_parameters_agree_with_the_nodes_checks():
     """What :func:`node_parameter` states is what the experiment loader, the controller's check and the
     influences refuse: the bounds pass, just outside them fails."""
-    import copy
-
-    from controller_node.settings import check
-    from rig.base.robots import read_yaml
-    from rig.engines.batch import Influences
-    from rig.engines.experiment import CONTROLLER, PLANT, load_experiment, resolve
-    from robot_sim_node.influences import NAMES
-
     exp = load_experiment("buap_45_45_90")
     robot = exp.robot
     assert sw.node_parameter(CONTROLLER, "no_such", robot) is None
@@ -183,9 +180,11 @@ def test_expansion_counts_and_identity():
     assert len({r["run_key"] for r in runs}) == len(runs)
     grid = next(r for r in runs if r["point"] == 3 and r["law"] == "he2" and r["seed"] == 0)
     assert grid["controller"]["he2.kv_nm"][0] == 3.0 and grid["controller"]["he2.alpha_s_per_deg"][0] == 0.02
-    assert grid["controller"]["he2.kv_nm"][1:] == [1.4, 0.04]    # the file's other joints (Table III)
+    file_gains = load_experiment("buap_45_45_90").controller
+    assert grid["controller"]["he2.kv_nm"][1:] == file_gains["he2.kv_nm"][1:]    # the file's other joints
     base = next(r for r in runs if r["point"] == -1 and r["law"] == "he1")
-    assert base["values"] == {} and base["controller"]["he1.kv_nm"] == [3.0, 0.5, 0.1]
+    assert base["values"] == {} and base["controller"]["he1.kv_nm"] == file_gains["he1.kv_nm"]
+    assert base["controller"]["he1.kv_nm"] != grid["controller"]["he2.kv_nm"]
     assert [r["run_key"] for r in sw.expand(spec)] == [r["run_key"] for r in runs]   # stable
 
 
@@ -374,7 +373,8 @@ def test_the_command_writes_table_csv_plots_and_bags(tmp_path, capsys):
     rows = sw.read_table(out / sw.RESULTS)
     assert len(rows) == 3 and all(r["status"] == "ok" for r in rows)
     assert all(r["l2_4_5_deg"] is not None for r in rows)
-    assert abs(rows[0]["l2_0_5_deg"] - 25.91) < 0.05          # the calibrated baseline (docs/reproduction.md)
+    calibrated = read_yaml(config_dir() / "calibration" / "buap_3dof.yaml")["fit"]["validation_45_45_90"]
+    assert abs(rows[0]["l2_0_5_deg"] - calibrated["he1"]["l2_0_5_deg"]) < 0.05    # the calibrated baseline
     header = (out / "results.csv").read_text().splitlines()[0].split(",")
     assert header[:6] == ["run_id", "run_key", "point", "experiment", "law", "seed"] and "kv_nm[0]" in header
     assert (out / "pareto.png").stat().st_size > 0
