@@ -2,7 +2,7 @@
 
 A spec is a YAML mapping (``docs/sweeps.md`` documents every key). Each row of
 :data:`KEYS` gives a key's name, type, default, allowed values or range, description, and
-its one check: ``check(ctx, value) -> parsed value``, where ``value`` is the spec's value,
+its one check: ``check(ctx, key, value) -> parsed value``, where ``value`` is the spec's value,
 or the row's default when the key is absent (a :class:`Derived` default: the check derives
 it from the keys before). :func:`load_spec` walks the table in order, then the few rules
 that span keys (:data:`RULES`). Every problem is one :class:`rig.base.errors.ConfigError`
@@ -63,15 +63,27 @@ class Derived:
 
 
 @dataclass(frozen=True)
+class Range:
+    """The range ``[lo, hi]`` of a numeric key (``(lo, hi]`` with ``open_lo``)."""
+
+    lo: float
+    hi: float
+    open_lo: bool = False
+
+    def __str__(self) -> str:
+        return f"{'(' if self.open_lo else '['}{self.lo}, {self.hi}]"
+
+
+@dataclass(frozen=True)
 class Key:
     """One row of the spec's schema."""
 
     name: str
     type: str
     default: object              # the value used when the key is absent, or a Derived
-    allowed: str                 # the values or range it may take
+    allowed: object              # the values (a tuple) or Range it may take, or a text saying which
     description: str
-    check: Callable              # (Context, value) -> parsed value
+    check: Callable              # (Context, Key, value) -> parsed value
 
 
 @dataclass
@@ -106,7 +118,7 @@ def absent(value) -> bool:
 
 # -- the checks, one per key ------------------------------------------------------------------
 
-def _name(ctx, v):
+def _name(ctx, key, v):
     if absent(v):
         v = Path(ctx.path).stem if ctx.folder is not None else "sweep"
     if not isinstance(v, str) or not re.fullmatch(r"[A-Za-z0-9_.-]+", v):
@@ -114,7 +126,7 @@ def _name(ctx, v):
     return v
 
 
-def _experiments(ctx, v):
+def _experiments(ctx, key, v):
     if absent(v):
         raise ctx.error("experiments", "missing: name the experiment file(s), e.g. [buap_45_45_90]")
     out = []
@@ -128,38 +140,37 @@ def _experiments(ctx, v):
     return out
 
 
-def _experiment(ctx, key, e):
+def _experiment(ctx, name, e):
     if not isinstance(e, str):
-        raise ctx.error(key, f"expected an experiment file name or path, got {e!r}")
+        raise ctx.error(name, f"expected an experiment file name or path, got {e!r}")
     p = ctx.near(resolve(e), e)
     if not p.is_file():
-        raise ctx.error(key, f"no experiment file {e!r} (a path, or a name under config/)")
+        raise ctx.error(name, f"no experiment file {e!r} (a path, or a name under config/)")
     try:
         return load_experiment(p)
     except ConfigError as exc:
-        raise ctx.error(key, f"{exc}") from None
+        raise ctx.error(name, f"{exc}") from None
 
 
-def _robot(ctx, v):
+def _robot(ctx, key, v):
     robot = ctx.got["experiments"][0][1].robot
     if not absent(v) and v != robot["name"]:
         raise ctx.error("robot", f"the experiments use robot {robot['name']!r}, not {v!r}")
     return robot
 
 
-def _laws(ctx, v):
+def _laws(ctx, key, v):
     if absent(v):
         return None
-    laws = one_or_list(ctx.path, "laws", v, str)
-    known = node_parameter(CONTROLLER, "law", ctx.got["robot"]).choices
+    laws = one_or_list(ctx.path, key.name, v, str)
     for i, law in enumerate(laws):
-        if law not in known:
-            raise ctx.error(f"laws[{i}]", f"unknown law {law!r} (known: {', '.join(known)})")
+        if law not in key.allowed:
+            raise ctx.error(f"laws[{i}]", f"unknown law {law!r} (known: {', '.join(key.allowed)})")
     unique(ctx.path, "laws", laws, "a law")
     return laws
 
 
-def _targets(ctx, v):
+def _targets(ctx, key, v):
     if absent(v):
         return None
     robot = ctx.got["robot"]
@@ -179,14 +190,14 @@ def _targets(ctx, v):
     return out
 
 
-def _duration(ctx, v):
-    duration = number(ctx.path, "duration_s", v, positive=True)
-    if duration > 600:
-        raise ctx.error("duration_s", f"at most 600 s per run, got {duration}")
+def _duration(ctx, key, v):
+    duration = number(ctx.path, key.name, v, positive=key.allowed.open_lo)
+    if duration > key.allowed.hi:
+        raise ctx.error(key.name, f"at most {key.allowed.hi:g} s per run, got {duration}")
     return duration
 
 
-def _calibration(ctx, v):
+def _calibration(ctx, key, v):
     """(the calibration file used or None, the plant overrides or None)."""
     robot = ctx.got["robot"]
     if not isinstance(v, str):
@@ -208,14 +219,13 @@ def _calibration(ctx, v):
     return used, overrides
 
 
-def _substeps(ctx, v):
+def _substeps(ctx, key, v):
     if absent(v):
         return None
-    p = ctx.plant("substeps")
-    return number(ctx.path, "substeps", v, lo=p.lo, hi=p.hi, integer=True)
+    return number(ctx.path, key.name, v, lo=key.allowed.lo, hi=key.allowed.hi, integer=True)
 
 
-def _influences(ctx, v):
+def _influences(ctx, key, v):
     v = v or {}
     if not isinstance(v, dict):
         raise ctx.error("influences", f"expected a mapping of influences, got {v!r}")
@@ -232,7 +242,7 @@ def _influences(ctx, v):
     return v
 
 
-def _seeds(ctx, v):
+def _seeds(ctx, key, v):
     if isinstance(v, dict):
         unknown = set(v) - {"start", "count"}
         if unknown:
@@ -247,42 +257,42 @@ def _seeds(ctx, v):
     return seeds
 
 
-def _baseline(ctx, v):
+def _baseline(ctx, key, v):
     if not isinstance(v, bool):
         raise ctx.error("baseline", f"expected true or false, got {v!r}")
     return v
 
 
-def _sample(ctx, v):
-    if v not in ("grid", "random"):
-        raise ctx.error("sample", f"expected grid or random, got {v!r}")
+def _sample(ctx, key, v):
+    if v not in key.allowed:
+        raise ctx.error(key.name, f"expected {' or '.join(key.allowed)}, got {v!r}")
     return v
 
 
-def _grid_refuses(ctx, key, v) -> bool:
+def _grid_refuses(ctx, name, v) -> bool:
     """True for a grid (``count`` and ``seed`` are for sample: random only; given with a grid: refused)."""
     if ctx.got["sample"] == "random":
         return False
     if not absent(v):
-        raise ctx.error(key, "only for sample: random (a grid is every combination)")
+        raise ctx.error(name, "only for sample: random (a grid is every combination)")
     return True
 
 
-def _count(ctx, v):
+def _count(ctx, key, v):
     if _grid_refuses(ctx, "count", v):
         return 0
     if absent(v):
-        raise ctx.error("count", "missing: how many random points (sample: random)")
-    return number(ctx.path, "count", v, lo=1, hi=10_000_000, integer=True)
+        raise ctx.error(key.name, "missing: how many random points (sample: random)")
+    return number(ctx.path, key.name, v, lo=key.allowed.lo, hi=key.allowed.hi, integer=True)
 
 
-def _seed(ctx, v):
+def _seed(ctx, key, v):
     if _grid_refuses(ctx, "seed", v):
         return 0
     return number(ctx.path, "seed", 0 if absent(v) else v, lo=0, integer=True)
 
 
-def _parameters(ctx, v):
+def _parameters(ctx, key, v):
     v = v or {}
     if not isinstance(v, dict):
         raise ctx.error("parameters", f"expected a mapping of parameter names to values, got {v!r}")
@@ -291,21 +301,25 @@ def _parameters(ctx, v):
             for name, body in v.items()]
 
 
-def _index(ctx, key, v):
+def _index(ctx, name, v):
     """One index name (``objective``, ``plots.index``), which the runs' duration must cover."""
     if v not in INDEX_COLUMNS:
-        raise ctx.error(key, f"expected one of {', '.join(INDEX_COLUMNS)}, got {v!r}")
+        raise ctx.error(name, f"expected one of {', '.join(INDEX_COLUMNS)}, got {v!r}")
     duration = ctx.got["duration_s"]
     if v == "l2_4_5_deg" and duration < 5.0:
-        raise ctx.error(key.split("[")[0], f"l2_4_5_deg needs duration_s >= 5 (the 4-5 s window), got {duration}")
+        raise ctx.error(name.split("[")[0], f"l2_4_5_deg needs duration_s >= 5 (the 4-5 s window), got {duration}")
     return v
 
 
-def _best(ctx, v):
-    return number(ctx.path, "best", v, lo=1, hi=1000, integer=True)
+def _objective(ctx, key, v):
+    return _index(ctx, key.name, v)
 
 
-def _plots(ctx, v):
+def _best(ctx, key, v):
+    return number(ctx.path, key.name, v, lo=key.allowed.lo, hi=key.allowed.hi, integer=True)
+
+
+def _plots(ctx, key, v):
     """(heatmap [X, Y] or None, the indices drawn)."""
     v = v or {}
     if not isinstance(v, dict):
@@ -339,30 +353,31 @@ KEYS = (
         "each brings its robot, target, law and gains (the baseline)", _experiments),
     Key("robot", "str", Derived("the experiments' robot"), "the experiments' robot",
         "checked against the experiments (one robot per sweep)", _robot),
-    Key("laws", "list[str]", Derived("each experiment's law"), "the controller's laws", "laws to run", _laws),
+    Key("laws", "list[str]", Derived("each experiment's law"), node_parameter(CONTROLLER, "law", {}).choices,
+        "laws to run", _laws),
     Key("targets", "list[list[float]]", Derived("each experiment's target"), "n angles inside the joint travel",
         "q_d [deg] to run", _targets),
-    Key("duration_s", "float", 5.0, "(0, 600] s", "length of each run", _duration),
+    Key("duration_s", "float", 5.0, Range(0, 600, open_lo=True), "length of each run [s]", _duration),
     Key("calibration", "str", "auto", "auto, none or a calibration file", "plant calibration (as rig reproduce)",
         _calibration),
-    Key("substeps", "int", Derived("the experiment's"), "the plant's substeps range", "RK4 substeps per sample",
-        _substeps),
-    Key("influences", "dict[str, float]", {}, "the plant's influences and their ranges",
+    Key("substeps", "int", Derived("the experiment's"), Range(*node_parameter(PLANT, "substeps", {}).bounds()),
+        "RK4 substeps per sample", _substeps),
+    Key("influences", "dict[str, float]", {}, ", ".join(INFLUENCE_PARAMETERS) + " (the plant's ranges)",
         "run-to-run influences of the batch engine", _influences),
     Key("seeds", "list[int] | {start, count}", [0], "integers >= 0, each once", "seeds of the influences",
         _seeds),
-    Key("baseline", "bool", True, "true, false", "also run each case with the file's own gains (point -1)",
+    Key("baseline", "bool", True, (True, False), "also run each case with the file's own gains (point -1)",
         _baseline),
-    Key("sample", "str", "grid", "grid, random", "every combination, or count random points", _sample),
-    Key("count", "int", Derived("required for sample: random"), "[1, 10000000]", "random points to draw",
+    Key("sample", "str", "grid", ("grid", "random"), "every combination, or count random points", _sample),
+    Key("count", "int", Derived("required for sample: random"), Range(1, 10_000_000), "random points to draw",
         _count),
     Key("seed", "int", Derived("0 for sample: random"), "integers >= 0", "seed of the random points",
         _seed),
     Key("parameters", "dict[str, {kind: args}]", {}, "gains, target_deg[j], friction_scale, influences",
         "what to vary", _parameters),
-    Key("objective", "str", "l2_0_5_deg", ", ".join(INDEX_COLUMNS), "what the best points are ranked by",
-        lambda ctx, v: _index(ctx, "objective", v)),
-    Key("best", "int", 5, "[1, 1000]", "how many best points to print per target", _best),
+    Key("objective", "str", "l2_0_5_deg", INDEX_COLUMNS, "what the best points are ranked by",
+        _objective),
+    Key("best", "int", 5, Range(1, 1000), "how many best points to print per target", _best),
     Key("plots", "{heatmap: [X, Y], index: NAME | [NAME]}", {}, "varied parameters, indices",
         "what --plots draws (default: the first two parameters, the objective)", _plots),
 )
@@ -403,7 +418,7 @@ def load_spec(source) -> Spec:
         if k not in known:
             raise ctx.error(str(k), f"unknown key (known: {', '.join(known)})")
     for key in KEYS:
-        ctx.got[key.name] = key.check(ctx, data.get(key.name, key.default))
+        ctx.got[key.name] = key.check(ctx, key, data.get(key.name, key.default))
         for rule in RULES.get(key.name, ()):
             rule(ctx)
     spec = _spec_of(ctx, data)
