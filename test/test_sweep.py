@@ -6,15 +6,23 @@ on two cores; the one 5 s grid (for the 4-5 s index, the Pareto plot and the bag
 three runs.
 """
 
+import copy
 import json
 import math
 import re
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from rig.studies import sweep as sw
+from controller_node.settings import check
 from rig.base.errors import ConfigError
+from rig.base.robots import config_dir, read_yaml
+from rig.engines.batch import Influences
+from rig.engines.experiment import CONTROLLER, PLANT, load_experiment, resolve
+from rig.studies import sweep as sw
+from rig.studies.sweep import run as sw_run
+from robot_sim_node.influences import NAMES
 
 BASE = {
     "experiments": ["buap_45_45_90"],
@@ -108,6 +116,60 @@ def test_spec_error_names_the_file_through_the_cli(tmp_path, capsys):
     assert not (tmp_path / "out").exists()
 
 
+
+def test_every_key_of_the_schema_is_documented_and_nothing_else():
+    """The spec table of docs/sweeps.md names exactly the keys of :data:`KEYS`."""
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "sweeps.md").read_text()
+    table = doc.split("| key | default | meaning |", 1)[1].split("\n\n", 1)[0]
+    documented = set()
+    for line in table.splitlines()[2:]:
+        documented |= set(re.findall(r"`([a-z_0-9]+)`", line.split("|")[1]))
+    assert documented == {k.name for k in sw.KEYS}
+    assert all(k.type and k.allowed and k.description for k in sw.KEYS)
+
+
+def test_the_sweeps_node_parameters_agree_with_the_nodes_checks():
+    """What :func:`node_parameter` states is what the experiment loader, the controller's check and the
+    influences refuse: the bounds pass, just outside them fails."""
+    exp = load_experiment("buap_45_45_90")
+    robot = exp.robot
+    assert sw.node_parameter(CONTROLLER, "no_such", robot) is None
+    assert sw.node_parameter(PLANT, "he1.kv_nm", robot) is None
+    for law in sw.node_parameter(CONTROLLER, "law", robot).choices:
+        for name in sw.gain_parameters(law).values():
+            par = sw.node_parameter(CONTROLLER, name, robot)
+            values = {**exp.controller, "law": law}
+            assert check({**values, name: [par.lo] * robot["n"]}, robot) is None
+            assert ">= 0" in check({**values, name: [par.lo - 0.5] + [par.lo] * (robot["n"] - 1)}, robot)
+    target = sw.node_parameter(CONTROLLER, "target_deg", robot)
+    assert check({**exp.controller, "target_deg": list(target.hi)}, robot) is None
+    assert check({**exp.controller, "target_deg": [target.hi[0] + 1.0] + list(target.hi[1:])}, robot)
+
+    raw = read_yaml(resolve("buap_45_45_90"))
+    for name in ("substeps", "friction_scale"):
+        par = sw.node_parameter(PLANT, name, robot)
+        cast = int if par.type == "integer" else float
+        for v, ok in ((par.lo, True), (par.hi, True), (par.lo - 1, False), (par.hi + 1, False)):
+            data = copy.deepcopy(raw)
+            data.setdefault(PLANT, {}).setdefault("ros__parameters", {})[name] = cast(v)
+            if ok:
+                assert load_experiment(data).plant[name] == v
+            else:
+                with pytest.raises(ConfigError):
+                    load_experiment(data)
+    for name in NAMES:
+        par = sw.node_parameter(PLANT, name, robot)
+        Influences.of({name: par.lo})
+        with pytest.raises(ValueError):
+            Influences.of({name: par.lo - 0.1})
+        if par.hi is None:
+            Influences.of({name: 1e3})         # unbounded above: a large size is accepted
+        else:
+            Influences.of({name: par.hi})
+            with pytest.raises(ValueError):
+                Influences.of({name: par.hi + 0.1})
+
+
 # -- expansion -----------------------------------------------------------------------------------
 
 def test_expansion_counts_and_identity():
@@ -118,9 +180,11 @@ def test_expansion_counts_and_identity():
     assert len({r["run_key"] for r in runs}) == len(runs)
     grid = next(r for r in runs if r["point"] == 3 and r["law"] == "he2" and r["seed"] == 0)
     assert grid["controller"]["he2.kv_nm"][0] == 3.0 and grid["controller"]["he2.alpha_s_per_deg"][0] == 0.02
-    assert grid["controller"]["he2.kv_nm"][1:] == [1.4, 0.04]    # the file's other joints (Table III)
+    file_gains = load_experiment("buap_45_45_90").controller
+    assert grid["controller"]["he2.kv_nm"][1:] == file_gains["he2.kv_nm"][1:]    # the file's other joints
     base = next(r for r in runs if r["point"] == -1 and r["law"] == "he1")
-    assert base["values"] == {} and base["controller"]["he1.kv_nm"] == [3.0, 0.5, 0.1]
+    assert base["values"] == {} and base["controller"]["he1.kv_nm"] == file_gains["he1.kv_nm"]
+    assert base["controller"]["he1.kv_nm"] != grid["controller"]["he2.kv_nm"]
     assert [r["run_key"] for r in sw.expand(spec)] == [r["run_key"] for r in runs]   # stable
 
 
@@ -168,13 +232,13 @@ def test_resume_runs_nothing_twice(tmp_path, monkeypatch):
     spec = spec_of()
     out = tmp_path / "out"
     calls = []
-    real = sw._run_one
+    real = sw_run.run_one
 
     def counting(run):
         calls.append(run["run_key"])
         return real(run)
 
-    monkeypatch.setattr(sw, "_run_one", counting)
+    monkeypatch.setattr(sw_run, "run_one", counting)
     first = sw.sweep(spec, out, workers=0, limit=2, progress=False)
     assert first.ran == 2 and len(first.rows) == 2 and len(calls) == 2
     with pytest.raises(RuntimeError, match="--resume"):
@@ -200,7 +264,7 @@ def test_resume_after_a_crash_keeps_the_flushed_rows(tmp_path, monkeypatch):
     spec = spec_of()
     out = tmp_path / "out"
     n = {"calls": 0}
-    real = sw._run_one
+    real = sw_run.run_one
 
     def crashing(run):
         n["calls"] += 1
@@ -208,10 +272,10 @@ def test_resume_after_a_crash_keeps_the_flushed_rows(tmp_path, monkeypatch):
             raise KeyboardInterrupt
         return real(run)
 
-    monkeypatch.setattr(sw, "_run_one", crashing)
+    monkeypatch.setattr(sw_run, "run_one", crashing)
     got = sw.sweep(spec, out, workers=0, chunk=1, progress=False)
     assert got.interrupted and len(got.rows) == 3
-    monkeypatch.setattr(sw, "_run_one", real)
+    monkeypatch.setattr(sw_run, "run_one", real)
     rest = sw.sweep(spec, out, workers=0, resume=True, progress=False)
     assert rest.ran == 2 and len(rest.rows) == 5 and len({r["run_key"] for r in rest.rows}) == 5
 
@@ -221,21 +285,24 @@ def test_a_lost_worker_stops_the_sweep_and_resume_finishes_it(tmp_path, monkeypa
 
     spec = spec_of()
     out = tmp_path / "out"
-    real = sw._run_one
+    real = sw_run.run_one
 
     def dying(run):
         if run["point"] == 2:
             os._exit(1)   # the worker process dies (the pool's workers fork from this process)
         return real(run)
 
-    monkeypatch.setattr(sw, "_run_one", dying)
+    monkeypatch.setattr(sw_run, "run_one", dying)
+    before = {p.pid for p in children()}
     with pytest.raises(RuntimeError) as info:
         sw.sweep(spec, out, workers=1, chunk=1, progress=False)
+    assert {p.pid for p in children()} <= before          # the broken pool was shut down
+    assert not (out / sw.table.PARTS).exists()            # and its rows merged into the table
     text = str(info.value)
     assert "\n" not in text and "BrokenProcessPool" in text and "--resume continues" in text
     kept = sw.read_table(out)
     assert 1 <= len(kept) <= 3 and all(r["point"] != 2 for r in kept)
-    monkeypatch.setattr(sw, "_run_one", real)
+    monkeypatch.setattr(sw_run, "run_one", real)
     rest = sw.sweep(spec, out, workers=1, resume=True, progress=False)
     assert rest.ran == 5 - len(kept) and len(rest.rows) == 5
 
@@ -271,14 +338,14 @@ def test_nan_and_engine_errors_are_rows_not_gaps(tmp_path, monkeypatch):
     m = sw.measure(r, robot)
     assert m["status"] == "nan" and "t = 0.0175 s" in m["message"] and m["l2_0_5_deg"] is None
 
-    real = sw._result_of
+    real = sw_run.result_of
 
     def failing(run):
         if run["values"].get("kv_nm[0]") == 3.0:
             raise np.linalg.LinAlgError("Singular matrix")
         return real(run)
 
-    monkeypatch.setattr(sw, "_result_of", failing)
+    monkeypatch.setattr(sw_run, "result_of", failing)
     got = sw.sweep(spec_of(), tmp_path / "out", workers=0, progress=False)
     status = [(r["point"], r["status"]) for r in got.rows]
     assert status == [(-1, "ok"), (0, "ok"), (1, "ok"), (2, "error"), (3, "error")]
@@ -306,7 +373,8 @@ def test_the_command_writes_table_csv_plots_and_bags(tmp_path, capsys):
     rows = sw.read_table(out / sw.RESULTS)
     assert len(rows) == 3 and all(r["status"] == "ok" for r in rows)
     assert all(r["l2_4_5_deg"] is not None for r in rows)
-    assert abs(rows[0]["l2_0_5_deg"] - 25.91) < 0.05          # the calibrated baseline (docs/reproduction.md)
+    calibrated = read_yaml(config_dir() / "calibration" / "buap_3dof.yaml")["fit"]["validation_45_45_90"]
+    assert abs(rows[0]["l2_0_5_deg"] - calibrated["he1"]["l2_0_5_deg"]) < 0.05    # the calibrated baseline
     header = (out / "results.csv").read_text().splitlines()[0].split(",")
     assert header[:6] == ["run_id", "run_key", "point", "experiment", "law", "seed"] and "kv_nm[0]" in header
     assert (out / "pareto.png").stat().st_size > 0
