@@ -6,10 +6,12 @@ instead race the estimate (its phase, random from run to run, decided whether a 
 used sample k or k − 1: 89–95 % fresh in ``rig bench`` before this, 99+ % after).
 ``mode: realtime`` adds a 400 Hz timer that is the watchdog's clock (below).
 
-Parameters: ``robot`` (read-only), ``law``, ``target_deg`` and the gains
-``<group>.<name>`` of :data:`controller_node.settings.GAIN_PARAMETERS`. A set is
-validated as a whole in the on-set callback (rejected with its reason, leaving the
-node as it was) and applied in the post-set callback: the next sample uses it.
+Parameters (``controller_node/parameters.py``, ``docs/parameters.md``): ``robot``
+(read-only), ``law``, ``target_deg`` and the gains ``<group>.<name>`` of
+:data:`controller_node.parameters.GAIN_PARAMETERS`. A set is validated as a whole in the
+on-set callback (each value against its row, then :func:`controller_node.settings.check`;
+rejected with its reason, leaving the node as it was) and applied in the post-set
+callback: the next sample uses it.
 
 Guards (rig/base/guard.py): a state whose position or velocity has the wrong length, a NaN or
 Inf, or beyond ``max_position_rad`` / ``max_speed_rad_s`` is dropped and counted. In
@@ -22,56 +24,39 @@ over; it commands again at the next fresh state. /diagnostics ~1 Hz.
 import json
 import sys
 
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 
 from rig.base import cdr, contract
-from rig.base.robots import load_robot
 from rig.base.errors import ConfigError
 from rig.base.guard import Rejections, Watchdog, check_vector
-from rig.runtime.ros_main import Diagnostics, HoldUntilMatched, declare_lockstep, log_rejection, run_node
 from rig.base.timing import PeriodMeter
+from rig.runtime.parameters import LiveParameters, declare, run_mode
+from rig.runtime.ros_main import Diagnostics, HoldUntilMatched, log_rejection, run_node
 
-from .settings import GAIN_PARAMETERS, check, describe, regulator
+from .parameters import SETTINGS, TABLE
+from .settings import check, describe, regulator
 
 
 class ControllerNode(Node):
     def __init__(self):
         super().__init__(contract.CONTROLLER_NODE)
-        robot_name = self.declare_parameter(
-            "robot", "buap_3dof", ParameterDescriptor(description="robot file name", read_only=True)).value
-        self.robot = load_robot(robot_name)
-        n = self.robot["n"]
-        self.declare_parameter("law", "he1", ParameterDescriptor(description="control law"))
-        self.declare_parameter("target_deg", [0.0] * n, ParameterDescriptor(description="q_d [deg]"))
-        for name in GAIN_PARAMETERS:
-            self.declare_parameter(name, [0.0] * n, ParameterDescriptor(description=f"gain {name}, per joint"))
-        self.lockstep, observers, qos = declare_lockstep(self)
-        ro = dict(read_only=True)
-        self.max_q = self.declare_parameter("max_position_rad", 1e4, ParameterDescriptor(
-            description="drop states with |q| beyond this", **ro, floating_point_range=[
-                FloatingPointRange(from_value=0.0, to_value=1e9)])).value
-        self.max_qd = self.declare_parameter("max_speed_rad_s", 1e3, ParameterDescriptor(
-            description="drop states with |q̇| beyond this", **ro, floating_point_range=[
-                FloatingPointRange(from_value=0.0, to_value=1e9)])).value
-        timeout = self.declare_parameter("state_timeout_samples", 20, ParameterDescriptor(
-            description="realtime: withhold commands when the state is older than this many samples (0: off)",
-            **ro, integer_range=[IntegerRange(from_value=0, to_value=1_000_000)])).value
+        self.robot, values = declare(self, TABLE)
+        self.lockstep, observers, qos = run_mode(values)
+        self.max_q, self.max_qd = values["max_position_rad"], values["max_speed_rad_s"]
         self.rejections = Rejections()
-        self.watchdog = Watchdog(0 if self.lockstep else timeout)
+        self.watchdog = Watchdog(0 if self.lockstep else values["state_timeout_samples"])
         self.withheld = 0
-        self.values = {name: self.get_parameter(name).value for name in ("law", "target_deg", *GAIN_PARAMETERS)}
-        reason = check(self.values, self.robot)
+        reason = check(values, self.robot)
         if reason:
-            raise ConfigError("parameters of " + self.get_fully_qualified_name(), "-", reason)
-        self.regulator = regulator(self.values, self.robot)
+            name, _, problem = reason.partition(": ")
+            raise ConfigError("parameters of " + self.get_fully_qualified_name(), name, problem)
+        self.regulator = regulator(values, self.robot)
         self.regulator.warm()
-        self._pending = None
-        self.add_on_set_parameters_callback(self._validate)
-        self.add_post_set_parameters_callback(self._apply)
+        self.settings = LiveParameters(self, TABLE, self.robot, values,
+                                       check=lambda proposed: check(proposed, self.robot), apply=self._apply)
 
         self.pub_torque = self.create_publisher(Float64MultiArray, contract.CONTROLLER_TORQUE, qos)
         self.pub_raw = self.create_publisher(Float64MultiArray, contract.CONTROLLER_TORQUE_RAW, qos)
@@ -136,25 +121,17 @@ class ControllerNode(Node):
         self.out_raw.publish(self.enc.encode(raw.tolist()))
         self.out_torque.publish(self.enc.encode(tau.tolist()))
 
-    def _validate(self, params):
-        proposed = dict(self.values)
-        for p in params:
-            if p.name in proposed:
-                proposed[p.name] = p.value
-        reason = check(proposed, self.robot)
-        if reason:
-            return SetParametersResult(successful=False, reason=reason)
-        self._pending = (proposed, regulator(proposed, self.robot))
-        return SetParametersResult(successful=True)
+    @property
+    def values(self) -> dict:
+        """The law's settings in force (``law``, ``target_deg``, every gain)."""
+        return {name: self.settings.values[name] for name in SETTINGS}
 
-    def _apply(self, params):
-        if self._pending is None:
-            return
-        old_law = self.values["law"]
-        self.values, self.regulator = self._pending
-        self._pending = None
-        if self.values["law"] != old_law:
-            self.get_logger().info(f"law {old_law} -> {self.values['law']}")
+    def _apply(self, values, names):
+        """Post-set: the next sample uses the new law, target and gains."""
+        old_law = self.regulator.law
+        self.regulator = regulator(values, self.robot)
+        if values["law"] != old_law:
+            self.get_logger().info(f"law {old_law} -> {values['law']}")
         self._publish_status()
 
     def _publish_status(self):

@@ -1,10 +1,10 @@
 """encoder_node: encoder counts in, estimated joint states (rad, rad/s) out.
 
-Parameters: ``robot`` (read-only; the counts per revolution and T come from its file),
-``mode`` (realtime | lockstep). Each counts message is one sample: it is converted and
-published at once. The estimate is stamped with the node's clock in realtime, and
-with k·T (k = samples received) in lockstep, so that a lockstep run's payloads are
-the same bytes every time.
+Parameters (``encoder_node/parameters.py``, ``docs/parameters.md``): ``robot`` (read-only;
+the counts per revolution and T come from its file), ``mode`` (realtime | lockstep).
+Each counts message is one sample: it is converted and published at once. The estimate
+is stamped with the node's clock in realtime, and with k·T (k = samples received) in
+lockstep, so that a lockstep run's payloads are the same bytes every time.
 
 Guard (rig/base/guard.py): a reading of the wrong length, outside int32, or whose change from
 the last accepted one exceeds ``max_speed_rad_s`` × T (× the samples since, wrap-safe)
@@ -15,37 +15,32 @@ import math
 import sys
 
 import numpy as np
-
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Int32MultiArray
 
 from rig.base import cdr, contract
-from rig.base.robots import load_robot
 from rig.base.guard import Rejections, check_counts
-from rig.runtime.ros_main import Diagnostics, HoldUntilMatched, declare_lockstep, log_rejection, run_node
 from rig.base.timing import PeriodMeter
+from rig.runtime.parameters import declare, run_mode
+from rig.runtime.ros_main import Diagnostics, HoldUntilMatched, log_rejection, run_node
 
 from .estimator import BackwardDifference
+from .parameters import TABLE
 
 
 class EncoderNode(Node):
     def __init__(self):
         super().__init__(contract.ESTIMATOR_NODE)
-        name = self.declare_parameter(
-            "robot", "buap_3dof", ParameterDescriptor(description="robot file", read_only=True)).value
-        robot = load_robot(name)
-        self.lockstep, observers, qos = declare_lockstep(self)
+        robot, values = declare(self, TABLE)
+        self.lockstep, observers, qos = run_mode(values)
         self.n = robot["n"]
         self.estimator = BackwardDifference(robot["counts_per_rev"], robot["sample_period_s"])
         self.estimator.warm()
         self.pub = self.create_publisher(JointState, contract.JOINT_STATES, qos)
         self.out = HoldUntilMatched(self, self.pub, 1 + observers) if self.lockstep else self.pub
         self.k = 0
-        speed = self.declare_parameter("max_speed_rad_s", 100.0, ParameterDescriptor(
-            description="drop readings implying a faster joint than this", read_only=True,
-            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=1e6)])).value
+        speed = values["max_speed_rad_s"]
         self.max_jump = np.asarray(robot["counts_per_rev"], dtype=float) * speed * robot["sample_period_s"] \
             / (2 * math.pi) if speed > 0 else None
         self.previous, self.missed = None, 0

@@ -13,7 +13,8 @@ monitor) that every output waits for before it goes out. The truth is stamped wi
 the simulated time k·T in both modes; after
 ``max_samples`` steps (0 = no limit) the plant stops stepping.
 
-Parameters: ``robot``, ``substeps``, ``friction_scale``, ``seed`` and the stochastic
+Parameters (``robot_sim_node/parameters.py``, ``docs/parameters.md``): ``robot``,
+``substeps``, ``friction_scale``, ``seed`` and the stochastic
 influences ``q0_dither_counts``, ``friction_variation``, ``torque_noise_frac``
 (read-only; see influences.py);
 ``enabled`` (drives on: with false the brake holds the arm where it is and the
@@ -39,93 +40,63 @@ import sys
 import time
 
 import numpy as np
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
-from rclpy.clock import Clock as RclClock, ClockType
+from rclpy.clock import Clock as RclClock
+from rclpy.clock import ClockType
+from rclpy.exceptions import InvalidTopicNameException
 from rclpy.node import Node
 from rclpy.validate_full_topic_name import validate_full_topic_name
-from rclpy.exceptions import InvalidTopicNameException
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, Int32MultiArray
 
 from rig.base import cdr, contract
-from rig.base.robots import load_robot
 from rig.base.guard import Rejections, Watchdog, check_vector
-from rig.runtime.ros_main import Diagnostics, declare_lockstep, log_rejection, run_node
 from rig.base.timing import PeriodMeter
+from rig.runtime.parameters import LiveParameters, declare, run_mode
+from rig.runtime.ros_main import Diagnostics, log_rejection, run_node
 
 from . import influences
 from .dynamics import build_model
 from .encoder import quantize
 from .friction import Friction
+from .parameters import TABLE
 from .plant import Plant
 
 
 class RobotSimNode(Node):
     def __init__(self):
         super().__init__(contract.PLANT_NODE)
-        ro = dict(read_only=True)
-        name = self.declare_parameter("robot", "buap_3dof", ParameterDescriptor(description="robot file", **ro)).value
-        self.robot = robot = load_robot(name)
-        substeps = self.declare_parameter("substeps", 5, ParameterDescriptor(
-            description="RK4 steps per sample", integer_range=[IntegerRange(from_value=1, to_value=1000)], **ro)).value
-        fscale = self.declare_parameter("friction_scale", 1.0, ParameterDescriptor(
-            description="multiplies every friction torque", floating_point_range=[
-                FloatingPointRange(from_value=0.0, to_value=100.0)], **ro)).value
-        lockstep, self.observers, qos = declare_lockstep(self)
-        self.mode = "lockstep" if lockstep else "realtime"
-        self.rate_factor = self.declare_parameter("rate_factor", 0.0, ParameterDescriptor(
-            description="lockstep pacing: at most this many simulated s per wall s (0: unpaced)",
-            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=1e6)], **ro)).value
-        self.max_samples = self.declare_parameter("max_samples", 0, ParameterDescriptor(
-            description="stop stepping after this many samples (0: never)",
-            integer_range=[IntegerRange(from_value=0, to_value=2**31 - 1)], **ro)).value
-        self.declare_parameter("enabled", True, ParameterDescriptor(
-            description="drives enabled; false: brake on, physics paused"))
-        self.declare_parameter("command_topic", contract.DEFAULT_COMMAND_TOPIC,
-                               ParameterDescriptor(description="torque command topic that drives the arm"))
+        robot, values = declare(self, TABLE)
+        self.robot = robot
+        _, self.observers, qos = run_mode(values)
+        self.mode = values["mode"]
+        self.rate_factor, self.max_samples = values["rate_factor"], values["max_samples"]
         model = build_model(robot)
-        self.declare_parameter("gravity_nm", [float(v) for v in model.gravity_nm],
-                               ParameterDescriptor(description="true gravity coefficients [N m]"))
-        model.gravity_nm = np.asarray(self.get_parameter("gravity_nm").value, dtype=float)
-        seed = self.declare_parameter("seed", 0, ParameterDescriptor(
-            description="seed of the stochastic influences", **ro)).value
-        sizes = {name: self.declare_parameter(name, 0.0, ParameterDescriptor(
-            description=f"stochastic influence {name} (robot_sim_node/influences.py); 0: off", **ro)).value
-            for name in influences.NAMES}
-        self.draws = influences.draw(seed, robot["counts_per_rev"], robot["torque_limit_nm"], **sizes)
-        friction = self.draws.friction(Friction.from_dict(robot["friction"], fscale))
-        self.plant = Plant(model, friction, robot["torque_limit_nm"], robot["sample_period_s"], substeps,
+        model.gravity_nm = np.asarray(values["gravity_nm"], dtype=float)
+        sizes = {name: values[name] for name in influences.NAMES}
+        self.draws = influences.draw(values["seed"], robot["counts_per_rev"], robot["torque_limit_nm"], **sizes)
+        friction = self.draws.friction(Friction.from_dict(robot["friction"], values["friction_scale"]))
+        self.plant = Plant(model, friction, robot["torque_limit_nm"], robot["sample_period_s"], values["substeps"],
                            q0_rad=self.draws.q0_rad)
         self.plant.warm()
         self.command = np.zeros(robot["n"])
-        factor = self.declare_parameter("command_limit_factor", 10.0, ParameterDescriptor(
-            description="reject commands beyond this many times the torque limit", floating_point_range=[
-                FloatingPointRange(from_value=1.0, to_value=1e6)], **ro)).value
-        self.command_bound = factor * np.asarray(robot["torque_limit_nm"], dtype=float)
-        timeout = self.declare_parameter("command_timeout_samples", 8, ParameterDescriptor(
-            description="realtime: zero torque after this many samples without a valid command (0: off)",
-            integer_range=[IntegerRange(from_value=0, to_value=1_000_000)], **ro)).value
+        self.command_bound = values["command_limit_factor"] * np.asarray(robot["torque_limit_nm"], dtype=float)
         self.rejections = Rejections()
-        self.watchdog = Watchdog(timeout if self.mode == "realtime" else 0)
+        self.watchdog = Watchdog(values["command_timeout_samples"] if self.mode == "realtime" else 0)
         self._publishers_seen = 1
-        self.strict = self.declare_parameter("strict_command_source", False, ParameterDescriptor(
-            description="refuse every command unless the command topic's only writer is its owner node, "
-                        "the writer (GID) pinned when this was set"
-        )).value
+        self.strict = values["strict_command_source"]
         self._sources_ok = True
-        self.enabled = self.get_parameter("enabled").value
+        self.enabled = values["enabled"]
         self.qos = qos
         self.pub_counts = self.create_publisher(Int32MultiArray, contract.ENCODER_COUNTS, qos)
         self.pub_truth = self.create_publisher(JointState, contract.TRUE_JOINT_STATES, qos)
         self.sub_command = None
-        self._subscribe(self.get_parameter("command_topic").value)
+        self._subscribe(values["command_topic"])
         n = robot["n"]
         # The 400 Hz messages as CDR bytes (rig/base/cdr.py: no per-message conversion in rclpy).
         self.enc_counts = cdr.MultiArrayEncoder(n, "int32")
         self.enc_truth = cdr.JointStateEncoder(robot["joint_names"], (n, n, n))
-        self.add_on_set_parameters_callback(self._validate)
-        self.add_post_set_parameters_callback(self._apply)
+        self.settings = LiveParameters(self, TABLE, robot, values, check=self._check_values, apply=self._apply)
         self.msg_clock = Clock()
         # Realtime: the timer's own period error, measured in the node (rig/base/timing.py).
         self.meter = PeriodMeter(robot["sample_period_s"], "timer") if self.mode == "realtime" else None
@@ -280,33 +251,28 @@ class RobotSimNode(Node):
             self._publish_sample()
         self._pace = self.create_timer(delay, fire, clock=self._wall)
 
-    def _validate(self, params):
-        for p in params:
-            if p.name == "command_topic":
-                try:
-                    validate_full_topic_name(p.value if p.value.startswith("/") else "/" + p.value)
-                except (InvalidTopicNameException, AttributeError) as exc:
-                    return SetParametersResult(successful=False, reason=f"command_topic: {exc}")
-            if p.name == "gravity_nm":
-                v = p.value
-                if len(v) != len(self.plant.model.gravity_nm) or not all(np.isfinite(v)):
-                    return SetParametersResult(
-                        successful=False,
-                        reason=f"gravity_nm must hold {len(self.plant.model.gravity_nm)} finite numbers")
-        return SetParametersResult(successful=True)
+    @staticmethod
+    def _check_values(values):
+        """The plant's rule beyond its table: the command topic must be a valid topic name."""
+        topic = values["command_topic"]
+        try:
+            validate_full_topic_name(topic if topic.startswith("/") else "/" + topic)
+        except (InvalidTopicNameException, AttributeError) as exc:
+            return f"command_topic: {exc}"
+        return None
 
-    def _apply(self, params):
-        for p in params:
-            if p.name == "command_topic":
-                self._subscribe(p.value)
-                self.get_logger().info(f"commands now from {p.value}")
-            elif p.name == "gravity_nm":
-                self.plant.model.gravity_nm = np.asarray(p.value, dtype=float)
-            elif p.name == "enabled":
-                self.enabled = p.value
-            elif p.name == "strict_command_source":
-                self.strict = p.value
-                self._arm_strict()
+    def _apply(self, values, names):
+        """Post-set: the new command topic, true gravity, drive state or strict mode, at once."""
+        if "command_topic" in names:
+            self._subscribe(values["command_topic"])
+            self.get_logger().info(f"commands now from {values['command_topic']}")
+        if "gravity_nm" in names:
+            self.plant.model.gravity_nm = np.asarray(values["gravity_nm"], dtype=float)
+        if "enabled" in names:
+            self.enabled = values["enabled"]
+        if "strict_command_source" in names:
+            self.strict = values["strict_command_source"]
+            self._arm_strict()
 
 
 def main(args=None):

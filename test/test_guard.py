@@ -1,10 +1,15 @@
 """The pure guards and watchdog of rig/base/guard.py (no ROS)."""
 
 import math
+import subprocess
+import sys
 
 import numpy as np
+import pytest
 
+from rig.base.errors import ConfigError
 from rig.base.guard import Rejections, Watchdog, check_counts, check_vector
+from rig.engines.experiment import load_experiment
 
 LIMIT = np.array([15.0, 50.0, 4.0])
 
@@ -65,13 +70,6 @@ def test_watchdog_zero_timeout_is_off():
     assert not any(w.tick() for _ in range(1000)) and not w.tripped
 
 
-import pytest  # noqa: E402
-
-from rig.engines.experiment import load_experiment  # noqa: E402
-from rig.base.errors import ConfigError  # noqa: E402
-from rig.base.errors import ConfigError
-
-
 @pytest.mark.parametrize("node,name,value,ok", [
     ("robot_sim_node", "command_timeout_samples", "12", True),
     ("robot_sim_node", "command_timeout_samples", "-3", False),
@@ -96,9 +94,6 @@ def test_reliability_parameters_in_a_config_are_checked(tmp_path, node, name, va
 
 
 def test_a_bad_config_is_one_line_and_exit_2(tmp_path):
-    import subprocess
-    import sys
-
     cfg = tmp_path / "exp.yaml"
     cfg.write_text("robot_sim_node:\n  ros__parameters:\n    command_timeout_samples: -3\n")
     out = subprocess.run([sys.executable, "-m", "rig.cli", "run", "--config", str(cfg), "--no-record"],

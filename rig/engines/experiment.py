@@ -7,11 +7,13 @@ parameter names (``he1: {kv_nm: [...]}`` is the parameter ``he1.kv_nm``), as ROS
 
 :func:`load_experiment` turns one into what the cores need: the robot file, the
 controller's values (``law``, ``target_deg`` and every gain of
-:data:`controller_node.settings.GAIN_PARAMETERS`, with the defaults the controller node
+:data:`controller_node.parameters.GAIN_PARAMETERS`, with the defaults the controller node
 declares) and the plant's settings (``substeps``, ``friction_scale``, ``gravity_nm``).
 The batch engine and the launcher use it, so both read a file the way the nodes do.
-Every problem is a one-line :class:`rig.base.robots.ConfigError` naming the file and the key.
-Pure Python (PyYAML, numpy); no ROS import.
+Every parameter is checked against its node's table (:data:`TABLES`, the one the node
+declares its ROS parameters from): unknown, set by ``rig run`` for each run, of the
+wrong ROS type, or out of range, each a one-line :class:`rig.base.errors.ConfigError`
+naming the file and the key. Pure Python (PyYAML, numpy); no ROS import.
 """
 
 from __future__ import annotations
@@ -22,48 +24,30 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
-
-from rig.base.robots import ROBOTS, config_dir, load_robot, read_yaml
+import controller_node.parameters as controller_parameters
+import encoder_node.parameters as estimator_parameters
+import robot_sim_node.parameters as plant_parameters
+from controller_node.settings import check
 from rig.base.errors import ConfigError
+from rig.base.robots import ROBOTS, config_dir, load_robot, read_yaml
 
-CONTROLLER = "controller_node"
-PLANT = "robot_sim_node"
-ESTIMATOR = "encoder_node"
+CONTROLLER = controller_parameters.NODE
+PLANT = plant_parameters.NODE
+ESTIMATOR = estimator_parameters.NODE
 NODES = (CONTROLLER, PLANT, ESTIMATOR)
 
-#: Parameters the graph's nodes (or rclpy itself) may declare that change nothing in the
-#: arithmetic of a run; the batch engine accepts and ignores them. Extend as nodes grow.
-GRAPH_ONLY_PARAMETERS = frozenset({
-    "use_sim_time", "command_topic", "lockstep", "mode", "rate_factor", "start_paused",
-    "qos_depth", "publish_truth",
-})
-
-#: The nodes' input guards and watchdogs (docs/reliability.md): name → (type, low, high).
-RELIABILITY_PARAMETERS = {
-    "robot_sim_node": {"command_timeout_samples": (int, 0, 1_000_000), "command_limit_factor": (float, 1.0, 1e6),
-                       "strict_command_source": (bool, None, None)},
-    "encoder_node": {"max_speed_rad_s": (float, 0.0, 1e6)},
-    "controller_node": {"state_timeout_samples": (int, 0, 1_000_000), "max_position_rad": (float, 0.0, 1e9),
-                        "max_speed_rad_s": (float, 0.0, 1e9)},
-}
+#: Every node's parameter table (``<node>/parameters.py``), by node name.
+TABLES = {CONTROLLER: controller_parameters.TABLE, PLANT: plant_parameters.TABLE,
+          ESTIMATOR: estimator_parameters.TABLE}
 
 
-def _check_reliability(path, sections, node, params) -> None:
-    for name, (kind, lo, hi) in RELIABILITY_PARAMETERS[node].items():
-        if name not in params:
-            continue
-        v = params[name]
-        ok = isinstance(v, bool) if kind is bool else (isinstance(v, kind) and not isinstance(v, bool))
-        if ok and lo is not None:
-            ok = lo <= v <= hi
-        if not ok:
-            what = "true or false" if kind is bool else (
-                f"an integer in [{lo}, {hi}]" if kind is int else f"a double in [{lo}, {hi}] (with a decimal point)")
-            raise ConfigError(path, _where(sections, node, name), f"expected {what}, got {v!r}")
+def swept_value_reason(node: str, name: str, value) -> str | None:
+    """Why one number is out of the range of ``node``'s parameter ``name``, or None.
 
-
-#: Defaults of the plant node's parameters (robot_sim_node/node.py declares the same).
-PLANT_DEFAULTS = {"substeps": 5, "friction_scale": 1.0}
+    ``value`` is a scalar parameter's value or one element of an array parameter (a
+    sweep's ``kv_nm[0]``). Raises KeyError for a parameter the node does not have.
+    """
+    return TABLES[node][name].item_reason(value)
 
 
 @dataclass
@@ -93,7 +77,7 @@ class Experiment:
     plant: dict
     parameters: dict = field(default_factory=dict)
 
-    def with_controller(self, **changes) -> "Experiment":
+    def with_controller(self, **changes) -> Experiment:
         """A copy with some controller values replaced (validated like the file's).
 
         The controller section is copied; the robot, plant and parameter mappings are
@@ -106,7 +90,7 @@ class Experiment:
         return out
 
 
-def prepare(config, law=None, target_deg=None) -> "Experiment":
+def prepare(config, law=None, target_deg=None) -> Experiment:
     """An experiment (file, name, mapping or loaded) with a run's law and target in force.
 
     What ``rig run``, the batch engine and the lockstep graph runner share: load and
@@ -185,22 +169,6 @@ def _where(sections: dict, node: str, name: str) -> str:
     return f"{node}.{name}"
 
 
-def _doubles(path, key, value, n=None):
-    """A ROS double array: a list of floats (ROS types an array by its first item)."""
-    if not isinstance(value, (list, tuple)) or not value:
-        raise ConfigError(path, key, f"expected a list of numbers, got {value!r}")
-    if not all(isinstance(v, float) for v in value):
-        if all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
-            raise ConfigError(path, key, f"write every number with a decimal point (ROS reads {value!r} "
-                                         "as integers or as a mixed list, not as doubles)")
-        raise ConfigError(path, key, f"expected a list of numbers, got {value!r}")
-    if not all(math.isfinite(v) for v in value):
-        raise ConfigError(path, key, "values must be finite")
-    if n is not None and len(value) != n:
-        raise ConfigError(path, key, f"expected {n} values (one per joint), got {len(value)}")
-    return [float(v) for v in value]
-
-
 def load_experiment(source) -> Experiment:
     """Read and validate an experiment.
 
@@ -215,8 +183,6 @@ def load_experiment(source) -> Experiment:
     ConfigError
         One line naming the file, the key (``<section>.<parameter>``) and the problem.
     """
-    from controller_node.settings import GAIN_PARAMETERS
-
     if isinstance(source, dict):
         path = "<dict>"
         sections = flatten_parameter_file(source, path)
@@ -224,86 +190,77 @@ def load_experiment(source) -> Experiment:
         path = resolve(source)
         sections = read_parameter_file(path)
         path = str(path)
+    robot = load_robot(_robot_name(path, sections))
+    given = {node: _node_values(path, sections, node, robot) for node in NODES}
+    table = TABLES[CONTROLLER]
+    values = {name: _plain(given[CONTROLLER].get(name, table[name].default_for(robot)))
+              for name in controller_parameters.SETTINGS}
+    _check_controller(path, values, robot, sections)
+    return Experiment(path=path, robot=robot, controller=values, plant=_plant(given[PLANT], robot),
+                      parameters=sections)
 
-    # -- robot: the same in every node -----------------------------------------------------
+
+def _robot_name(path, sections) -> str:
+    """The robot every node is given (the same in all, checked), or the nodes' default."""
+    row = TABLES[CONTROLLER]["robot"]
     robot_name = None
     for node in NODES:
         params = _node_parameters(sections, node)
-        if "robot" in params:
-            value = params["robot"]
-            if not isinstance(value, str) or not value:
-                raise ConfigError(path, _where(sections, node, "robot"), f"expected a robot name, got {value!r}")
-            if robot_name is not None and value != robot_name:
-                raise ConfigError(path, _where(sections, node, "robot"),
-                                  f"{node} is given robot {value!r} but another node {robot_name!r}")
-            robot_name = value
-    robot_name = robot_name or "buap_3dof"  # what every node declares by default
+        if "robot" not in params:
+            continue
+        value, key = params["robot"], _where(sections, node, "robot")
+        reason = row.reason(value)
+        if reason:
+            raise ConfigError(path, key, reason)
+        if robot_name is not None and value != robot_name:
+            raise ConfigError(path, key, f"{node} is given robot {value!r} but another node {robot_name!r}")
+        robot_name = value
+    robot_name = robot_name or row.default
     if robot_name not in ROBOTS and not robot_name.endswith((".yaml", ".yml")):
         raise ConfigError(path, _where(sections, CONTROLLER, "robot"),
                           f"unknown robot {robot_name!r} (known: {', '.join(ROBOTS)})")
-    robot = load_robot(robot_name)
-    n = robot["n"]
+    return robot_name
 
-    # -- controller ------------------------------------------------------------------------
-    cp = _node_parameters(sections, CONTROLLER)
-    known = {"robot", "law", "target_deg", *GAIN_PARAMETERS}
-    for name in cp:
-        if name not in known and name not in GRAPH_ONLY_PARAMETERS and name not in RELIABILITY_PARAMETERS[CONTROLLER]:
-            raise ConfigError(path, _where(sections, CONTROLLER, name), "unknown parameter of controller_node")
-    values = {"law": cp.get("law", "he1")}
-    if not isinstance(values["law"], str):
-        raise ConfigError(path, _where(sections, CONTROLLER, "law"), f"expected a law name, got {values['law']!r}")
-    for name in ("target_deg", *GAIN_PARAMETERS):
-        if name in cp:
-            values[name] = _doubles(path, _where(sections, CONTROLLER, name), cp[name], n)
-        else:
-            values[name] = [0.0] * n  # the controller node's declared default
-    _check_controller(path, values, robot, sections)
 
-    # -- plant -----------------------------------------------------------------------------
-    pp = _node_parameters(sections, PLANT)
-    for name in pp:
-        if name not in {"robot", "substeps", "friction_scale", "gravity_nm"} and name not in GRAPH_ONLY_PARAMETERS \
-                and name not in RELIABILITY_PARAMETERS[PLANT]:
-            raise ConfigError(path, _where(sections, PLANT, name), "unknown parameter of robot_sim_node")
-    _check_reliability(path, sections, PLANT, pp)
-    plant = dict(PLANT_DEFAULTS)
-    if "substeps" in pp:
-        s = pp["substeps"]
-        if not isinstance(s, int) or isinstance(s, bool) or not 1 <= s <= 1000:
-            raise ConfigError(path, _where(sections, PLANT, "substeps"), f"expected an integer in [1, 1000], got {s!r}")
-        plant["substeps"] = s
-    if "friction_scale" in pp:
-        f = pp["friction_scale"]
-        if not isinstance(f, float) or not 0.0 <= f <= 100.0:
-            raise ConfigError(path, _where(sections, PLANT, "friction_scale"),
-                              f"expected a double in [0.0, 100.0] (with a decimal point), got {f!r}")
-        plant["friction_scale"] = f
-    ng = len(robot["nominal_gravity_nm"])
-    plant["gravity_nm"] = (_doubles(path, _where(sections, PLANT, "gravity_nm"), pp["gravity_nm"], ng)
-                           if "gravity_nm" in pp else None)
+def _node_values(path, sections, node: str, robot: dict) -> dict:
+    """The parameters ``node`` is given, each checked against its row of the node's table."""
+    table = TABLES[node]
+    params = _node_parameters(sections, node)
+    for name, value in params.items():
+        key = _where(sections, node, name)
+        row = table.get(name)
+        if row is None:
+            raise ConfigError(path, key, f"unknown parameter of {node} (docs/parameters.md lists them)")
+        if row.scope == "run":
+            raise ConfigError(path, key, "set by rig run for each run, not by an experiment file")
+        reason = row.reason(value, robot)
+        if reason:
+            raise ConfigError(path, key, reason)
+    return params
+
+
+def _plain(value):
+    """A parameter value as the engines keep it: a double array as a list of floats."""
+    return [float(v) for v in value] if isinstance(value, (list, tuple)) else value
+
+
+def _plant(params: dict, robot: dict) -> dict:
+    """The plant settings the engines read: ``substeps``, ``friction_scale``, ``gravity_nm``
+    (None: the gravity the robot's physical parameters imply), ``friction`` (the robot file's)."""
+    table = TABLES[PLANT]
+    plant = {name: params.get(name, table[name].default) for name in ("substeps", "friction_scale")}
+    plant["gravity_nm"] = _plain(params["gravity_nm"]) if "gravity_nm" in params else None
     plant["friction"] = copy.deepcopy(robot["friction"])
-
-    ep = _node_parameters(sections, ESTIMATOR)
-    for name in ep:
-        if name != "robot" and name not in GRAPH_ONLY_PARAMETERS and name not in RELIABILITY_PARAMETERS[ESTIMATOR]:
-            raise ConfigError(path, _where(sections, ESTIMATOR, name), "unknown parameter of encoder_node")
-    _check_reliability(path, sections, ESTIMATOR, ep)
-    _check_reliability(path, sections, CONTROLLER, cp)
-
-    return Experiment(path=path, robot=robot, controller=values, plant=plant, parameters=sections)
+    return plant
 
 
 def _check_controller(path, values, robot, sections=None):
-    from controller_node.settings import GAIN_PARAMETERS, check
-
     reason = check(values, robot)
     if reason is None:
         return
-    name = "law" if reason.startswith("unknown law") else next(
-        (p for p in ("target_deg", *GAIN_PARAMETERS) if reason.startswith(p)), "-")
+    name, _, problem = reason.partition(": ")
     key = _where(sections, CONTROLLER, name) if sections is not None else f"{CONTROLLER}.{name}"
-    raise ConfigError(path, key, reason)
+    raise ConfigError(path, key, problem)
 
 
 def load_plant_overrides(path) -> dict:

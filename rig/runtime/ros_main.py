@@ -102,24 +102,6 @@ class HoldUntilMatched:
             self.publisher.publish(msg)
 
 
-def declare_lockstep(node):
-    """Declare ``mode`` and ``observers``; returns (lockstep?, observers, QoS for the rig topics)."""
-    from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
-
-    from rig.base import contract
-
-    mode = node.declare_parameter("mode", "realtime", ParameterDescriptor(
-        description="realtime (wall timers) or lockstep (simulated time, one step per command)",
-        read_only=True)).value
-    if mode not in ("realtime", "lockstep"):
-        raise ValueError(f"parameter mode: {mode!r} is neither realtime nor lockstep")
-    observers = node.declare_parameter("observers", 0, ParameterDescriptor(
-        description="lockstep: readers besides the graph's own (recorder, monitor) each output waits for",
-        integer_range=[IntegerRange(from_value=0, to_value=100)], read_only=True)).value
-    lockstep = mode == "lockstep"
-    return lockstep, observers, contract.rig_qos(contract.LOCKSTEP_QOS_DEPTH if lockstep else contract.QOS_DEPTH)
-
-
 class Diagnostics:
     """Publish a node's health on ``contract.DIAGNOSTICS`` about once a second (wall clock).
 
