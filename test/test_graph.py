@@ -10,15 +10,20 @@ import pytest
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
+from controller_node.laws import LAWS
 from rig.base import contract
+from rig.engines.experiment import load_experiment
 
 pytestmark = pytest.mark.timeout(120)
 
 CMD = contract.DEFAULT_COMMAND_TOPIC
 RAW = contract.controller_topic("torque_raw")
-# With the brake on at home (q = q̇ = 0) toward [45, 45, 90] deg every law's torque is constant:
-HE1_RAW = np.array([12.0, 32.0, 3.2])        # Kp f(45°), Kp f(90°) = Kp to double precision
-PD_RAW = np.array([0.3 * 45, 0.9 * 45, 0.045 * 90])
+# The graph's experiment file (rosgraph.Graph.start_rig's default). With the brake on at home
+# (q = q̇ = 0, where ĝ = 0) toward its target every law's torque is constant:
+_EXPERIMENT = load_experiment("buap_45_45_90")
+EXP, ROBOT = _EXPERIMENT.controller, _EXPERIMENT.robot
+HE1_RAW = np.array(EXP["he1.kp_nm"])  # Kp f(λ q̃) = Kp to double precision for q̃ ≥ 45°
+PD_RAW = np.array(EXP["pd.kp_nm_per_deg"]) * np.array(EXP["target_deg"])
 
 
 def rig_cli(*args, domain_id, timeout=60):
@@ -27,14 +32,16 @@ def rig_cli(*args, domain_id, timeout=60):
 
 
 def test_rig_run_regulates_he1_to_within_one_degree(domain_id, tmp_path):
+    duration_s = 5.0
     out = subprocess.run([sys.executable, "-m", "rig.cli", "run", "--json", "--domain-id", str(domain_id),
-                          "--log-dir", str(tmp_path)], capture_output=True, text=True, timeout=100)
+                          "--duration", str(duration_s), "--log-dir", str(tmp_path)],
+                         capture_output=True, text=True, timeout=100)
     assert out.returncode == 0, out.stderr
     summary = json.loads(out.stdout)
-    assert summary["law"] == "he1" and summary["target_deg"] == [45.0, 45.0, 90.0]
-    assert summary["samples"] == 2000
+    assert summary["law"] == EXP["law"] == "he1" and summary["target_deg"] == EXP["target_deg"]
+    assert summary["samples"] == round(duration_s / ROBOT["sample_period_s"])
     assert all(abs(e) < 1.0 for e in summary["final_error_deg"]), summary
-    assert summary["peak_torque_nm"][1] <= 50.0 and summary["peak_torque_nm"][2] <= 4.0
+    assert all(peak <= limit for peak, limit in zip(summary["peak_torque_nm"], ROBOT["torque_limit_nm"]))
 
 
 def _raw_torques(graph):
@@ -59,11 +66,12 @@ def test_law_swap_shows_on_the_torque_topic_within_two_samples(graph):
 
 
 @pytest.mark.parametrize("name,value,reason_part", [
-    ("law", "bogus", "known: pd, pd_nocomp, he1, he2, he3, psi"),
+    ("law", "bogus", "known: " + ", ".join(LAWS)),
     ("he1.kv_nm", "[-1.0, 0.5, 0.1]", "must be >= 0"),
     ("target_deg", "[45.0, 45.0, 400.0]", "outside"),
     ("target_deg", "[45.0, 45.0]", "3 values"),
     ("target_deg", "fast", "type"),
+    ("state_timeout_samples", "5", "read-only"),
 ])
 def test_rejected_parameter_leaves_law_and_gains_unchanged(graph, name, value, reason_part):
     graph.start_rig(plant_enabled=False)

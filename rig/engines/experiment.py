@@ -276,7 +276,8 @@ def load_plant_overrides(path) -> dict:
     robot_name = data.get("robot")
     if robot_name not in ROBOTS:
         raise ConfigError(path, "robot", f"expected one of {', '.join(ROBOTS)}, got {robot_name!r}")
-    n = load_robot(robot_name)["n"]
+    robot = load_robot(robot_name)
+    n = robot["n"]
     fr = data.get("friction")
     if not isinstance(fr, dict):
         raise ConfigError(path, "friction", "missing or not a mapping")
@@ -293,9 +294,10 @@ def load_plant_overrides(path) -> dict:
         raise ConfigError(path, "friction.stribeck_velocity_rad_per_s", "values must be > 0")
     gravity = data.get("gravity_nm")
     if gravity is not None:
-        ng = {"buap_3dof": 2, "sanchez_2dof": 1}[robot_name]
-        if not isinstance(gravity, list) or len(gravity) != ng or not all(
-                isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in gravity):
-            raise ConfigError(path, "gravity_nm", f"expected {ng} finite numbers, got {gravity!r}")
+        # The plant's gravity_nm row (its size is the robot model's); integers are fine here (not a ROS file).
+        reason = None if isinstance(gravity, list) else f"expected a list of numbers, got {gravity!r}"
+        reason = reason or TABLES[PLANT]["gravity_nm"].value_reason(gravity, robot)
+        if reason:
+            raise ConfigError(path, "gravity_nm", reason)
         gravity = [float(v) for v in gravity]
     return {"robot": robot_name, "friction": friction, "gravity_nm": gravity}
