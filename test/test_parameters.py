@@ -12,6 +12,7 @@ from pathlib import Path
 import pytest
 import yaml
 from rosgraph import fresh_domain_id
+from test_pure_imports import import_blocked
 
 from controller_node.laws import LAWS
 from controller_node.parameters import GAIN_PARAMETERS, gain_parameters, gains_of
@@ -29,6 +30,12 @@ ROWS = [(node, p) for node, table in TABLES.items() for p in table]
 
 def _id(row):
     return f"{row[0]}:{row[1].name}"
+
+
+def test_the_tables_the_loader_and_the_generator_need_no_ros():
+    modules = ["rig.base.params", "rig.engines.experiment", "rig.engines.parameter_reference"]
+    report = import_blocked(modules)
+    assert report["results"] == dict.fromkeys(modules) and report["leaked"] == []
 
 
 def test_the_committed_reference_is_the_generated_one():
