@@ -135,7 +135,7 @@ class Param:
             return f"unknown {self.name} {value!r} (known: {', '.join(self.choices)})"
         if self.type == "string" and not value:
             return f"expected {self._what()}, got {value!r}"
-        if self.type in ("int", "double") and not self._in_range(value):
+        if self.type in ("int", "double") and (not isinstance(value, Real) or not self._in_range(value)):
             return f"expected {self._what()}, got {value!r}"
         return None
 
@@ -189,7 +189,7 @@ class Param:
         if self.range_doc_text:
             return self.range_doc_text
         text = self._range_text()
-        return text[3:] if text.startswith("in ") else text
+        return text.removeprefix("in ")
 
     def default_text(self) -> str:
         """The default as the reference states it."""
