@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from .gravity import nominal_gravity
-from .laws import GAIN_KEYS, Regulator
+from .laws import Regulator
 from .parameters import GAIN_PARAMETERS, SETTINGS, TABLE, gains_of
 
 __all__ = ["GAIN_PARAMETERS", "check", "describe", "regulator"]
@@ -45,11 +45,8 @@ def check(values: dict, robot: dict):
 
 def regulator(values: dict, robot: dict) -> Regulator:
     """The :class:`Regulator` that ``values`` describe (call :func:`check` first)."""
-    law = values["law"]
-    group, keys = GAIN_KEYS[law]
-    gains = {k: values[f"{group}.{k}"] for k in keys}
     return Regulator(
-        law, gains, np.radians(np.asarray(values["target_deg"], dtype=float)),
+        values["law"], gains_of(values), np.radians(np.asarray(values["target_deg"], dtype=float)),
         robot["torque_limit_nm"], nominal_gravity(robot),
     )
 

@@ -42,7 +42,7 @@ from dataclasses import asdict, dataclass, field, fields
 
 import numpy as np
 
-from controller_node.laws import GAIN_KEYS
+from controller_node.parameters import gains_of
 from controller_node.settings import regulator
 from encoder_node.estimator import BackwardDifference
 from rig.analysis import metrics
@@ -262,12 +262,11 @@ def run_experiment(config, law=None, target_deg=None, duration_s: float = 5.0, s
              sensed["tau_cmd"], sensed["tau_raw"], arr["tau_applied"], q_final, qd_final)
     wall = time.perf_counter() - t0
 
-    group, keys = GAIN_KEYS[exp.controller["law"]]
     q0 = draws.q0_rad
     return Result(
         config=exp.path, robot=robot["name"], joint_names=list(robot["joint_names"]),
         law=exp.controller["law"], target_deg=np.asarray(exp.controller["target_deg"], dtype=float),
-        gains={k: list(exp.controller[f"{group}.{k}"]) for k in keys},
+        gains={k: list(v) for k, v in gains_of(exp.controller).items()},
         period_s=T, duration_s=N * T, substeps=steps, seed=int(seed), influences=infl.as_dict(),
         plant={"friction": {k: [float(x) for x in v] for k, v in asdict(plant.friction).items()},
                "gravity_nm": [float(v) for v in plant.model.gravity_nm],

@@ -18,10 +18,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from controller_node.laws import GAIN_KEYS, LAWS
-from controller_node.settings import GAIN_PARAMETERS
+from controller_node.laws import LAWS
+from controller_node.parameters import gain_parameters
 from rig.base.errors import ConfigError
-from rig.engines.experiment import CONTROLLER, PLANT
+from rig.engines.experiment import CONTROLLER, PLANT, TABLES
 from rig.studies.sweep.checks import listed, number
 from robot_sim_node.influences import NAMES as INFLUENCE_NAMES
 
@@ -34,18 +34,8 @@ PLANT_PARAMETERS = ("friction_scale",)
 INFLUENCE_PARAMETERS = INFLUENCE_NAMES
 _PARAM_RE = re.compile(r"^([a-z_0-9]+)(?:\[(\d+)\])?$")
 
-#: The plant node's parameters a sweep sets: name → (type, low, high, units). The ranges the
-#: node declares (robot_sim_node/node.py) and robot_sim_node.influences.check applies, until
-#: the node's own parameter table replaces this row set (then :func:`node_parameter` reads it).
-_PLANT_RANGES = {
-    "substeps": ("integer", 1, 1000, ""),
-    "friction_scale": ("double", 0.0, 100.0, ""),
-    "q0_dither_counts": ("double", 0.0, 1.0, "counts"),
-    "friction_variation": ("double", 0.0, None, ""),
-    "torque_noise_frac": ("double", 0.0, None, ""),
-}
-#: Units of a gain, by its name's suffix (``kv_nm`` → ``nm``).
-_GAIN_UNITS = {"nm": "N·m", "nm_per_deg": "N·m/deg", "nms_per_deg": "N·m·s/deg", "s_per_deg": "s/deg"}
+#: The tables' ROS types as the sweep names them.
+_SWEEP_TYPE = {"int": "integer", "double": "double", "double_array": "double[]", "string": "string", "bool": "bool"}
 
 
 @dataclass(frozen=True)
@@ -73,10 +63,10 @@ def node_parameter(node: str, name: str, robot: dict) -> NodeParameter | None:
     """What node ``node``'s parameter ``name`` is, or None when the node has no such parameter.
 
     The one function through which the sweep asks about node parameters (laws, gains,
-    targets, friction scale, influences, substeps). Today it reads what the node packages
-    and the experiment loader state (:data:`controller_node.laws.LAWS`,
-    :data:`controller_node.settings.GAIN_PARAMETERS`, whose ``check`` refuses gains < 0 and
-    targets outside the travel; the plant's ranges above).
+    targets, friction scale, influences, substeps): it reads the node's parameter table
+    (:data:`rig.engines.experiment.TABLES`, the one the node declares its ROS parameters
+    from). ``target_deg``'s range is the robot's joint travel, which the controller's
+    cross-parameter check applies.
 
     Parameters
     ----------
@@ -87,24 +77,14 @@ def node_parameter(node: str, name: str, robot: dict) -> NodeParameter | None:
     robot : dict
         The robot file (:func:`rig.base.robots.load_robot`): the travel bounds targets.
     """
-    if node == CONTROLLER:
-        if name == "law":
-            return NodeParameter(node, name, "string", None, None, "", tuple(LAWS))
-        if name == "target_deg":
-            return NodeParameter(node, name, "double[]", tuple(robot["position_min_deg"]),
-                                 tuple(robot["position_max_deg"]), "deg")
-        if name in GAIN_PARAMETERS:
-            return NodeParameter(node, name, "double[]", 0.0, None, _GAIN_UNITS[name.split(".")[1].split("_", 1)[1]])
-    if node == PLANT and name in _PLANT_RANGES:
-        kind, lo, hi, units = _PLANT_RANGES[name]
-        return NodeParameter(node, name, kind, lo, hi, units)
-    return None
-
-
-def gain_parameters(law: str) -> dict:
-    """The gains law ``law`` reads: ``{gain name: controller parameter}``, e.g. ``{"kv_nm": "he1.kv_nm"}``."""
-    group, keys = GAIN_KEYS[law]
-    return {k: f"{group}.{k}" for k in keys}
+    row = TABLES[node].get(name) if node in TABLES else None
+    if row is None:
+        return None
+    kind = _SWEEP_TYPE[row.type]
+    if node == CONTROLLER and name == "target_deg":
+        return NodeParameter(node, name, kind, tuple(robot["position_min_deg"]),
+                             tuple(robot["position_max_deg"]), row.units)
+    return NodeParameter(node, name, kind, row.min, row.max, row.units, tuple(row.choices or ()))
 
 
 def range_problem(label: str, par: NodeParameter, v: float, robot: dict, joint=None) -> str | None:
