@@ -2,7 +2,7 @@
 
     .venv/bin/python bench/bag_writer_memory.py [--seconds 120]
 
-Writes 8 topics of JointState at 400 Hz of simulated time through rig.bags.bag.BagWriter
+Writes 8 topics of JointState at 400 Hz of simulated time through rig.bags.BagWriter
 (0.25 s chunks, as the recorder does) and prints the Python memory traced every 30 s and
 the allocation sites that hold the most at the end (tracemalloc). Not a test.
 """
@@ -17,8 +17,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from rig import cdr  # noqa: E402
-from rig.bags.bag import BagWriter  # noqa: E402
+from rig.bags import BagWriter  # noqa: E402
+from rig.base import cdr  # noqa: E402
 
 
 def main(argv=None) -> int:

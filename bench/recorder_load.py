@@ -77,9 +77,7 @@ node.destroy_node(); rclpy.try_shutdown()
 def analyse_bag(bag_dir: Path, period_ns: int) -> dict:
     import numpy as np
 
-    from rig.bags.bag import Bag
-
-    from rig.bags.recorder import received_counts
+    from rig.bags import Bag, received_counts
 
     bag = Bag(bag_dir)
     out = {"topics": {name: info.count for name, info in bag.topics.items()}}
@@ -115,7 +113,7 @@ def main(argv=None) -> int:
     ap.add_argument("--keep", type=Path, help="keep the bag here (default: a temp folder, deleted)")
     args = ap.parse_args(argv)
 
-    from rig.bags.recorder import start_recorder_process, stop_recorder_process, wait_recorder_ready
+    from rig.bags import start_recorder_process, stop_recorder_process, wait_recorder_ready
 
     domain = pick_domain_id()
     env = ros_env(domain)

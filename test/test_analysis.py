@@ -15,8 +15,8 @@ import pytest
 
 from rig.analysis import analysis
 from rig.base import contract
-from rig.bags import bag as rbag
-from rig.bags.bag import BagWriter, Serializer, joint_state
+import rig.bags as rbag
+from rig.bags import BagWriter, Serializer, joint_state
 
 T = 0.0025
 T_NS = 2_500_000

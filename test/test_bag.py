@@ -1,4 +1,4 @@
-"""rig.bags.bag: our bags open in independent readers, foreign bags open in ours, recovery works.
+"""rig.bags: our bags open in independent readers, foreign bags open in ours, recovery works.
 
 No ROS processes here (test_bag_ros.py has them): messages are CDR-encoded in Python.
 """
@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 import yaml
 
-from rig.bags import bag as rbag
+import rig.bags as rbag
+from rig.bags import BagWriter, Serializer, joint_state, open_bag, recover
 from rig.base import contract
-from rig.bags.bag import BagWriter, Serializer, joint_state, open_bag, recover
 from rig.base.errors import BagError
 
 T_NS = 2_500_000
@@ -277,7 +277,7 @@ def test_info_and_recover_commands(ours, tmp_path, capsys):
     from rig.cli import bag as bag_cli
 
     path, sent = ours
-    info = bag_cli.bag_info(path)
+    info = rbag.bag_info(path)
     assert info["message_count"] == sum(len(v) for v in sent.values())
     js = {t["name"]: t for t in info["topics"]}
     assert js[contract.TRUE_JOINT_STATES]["frequency_hz"] == pytest.approx(400.0)
@@ -306,10 +306,10 @@ def test_reader_and_writer_need_no_rclpy(ours):
         "        if name.split('.')[0] in ('rclpy', 'std_msgs', 'sensor_msgs', 'rosgraph_msgs'):\n"
         "            raise ModuleNotFoundError(name)\n"
         "sys.meta_path.insert(0, B())\n"
-        "from rig.bags.bag import open_bag\n"
-        "from rig import bag_cli\n"
+        "from rig.bags import bag_info, open_bag\n"
+        "import rig.cli.bag, rig.cli.play, rig.cli.record\n"
         f"b = open_bag({str(path)!r})\n"
-        "print(sum(1 for _ in b.messages(decode=True)), bag_cli.bag_info(b.path)['message_count'])\n"
+        "print(sum(1 for _ in b.messages(decode=True)), bag_info(b.path)['message_count'])\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=REPO, timeout=60)
     assert out.returncode == 0, out.stderr

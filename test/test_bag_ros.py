@@ -16,10 +16,17 @@ from pathlib import Path
 
 import pytest
 
+from rig.bags import (
+    open_bag,
+    recorder_status,
+    recover,
+    start_recorder_process,
+    stop_recorder_process,
+    wait_recorder_ready,
+)
+from rig.bags.container import salvage
 from rig.base import contract
-from rig.bags.bag import open_bag, recover
 from rig.base.processes import ros_env
-from rig.bags.recorder import recorder_status, start_recorder_process, stop_recorder_process, wait_recorder_ready
 
 REPO = Path(__file__).resolve().parent.parent
 STATUS = contract.controller_topic(contract.CONTROLLER_STATUS)
@@ -39,7 +46,8 @@ from rig.base import contract
 
 rclpy.init()
 node = Node(contract.CONTROLLER_NODE)
-status = node.create_publisher(String, contract.CONTROLLER_STATUS, QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+status = node.create_publisher(String, contract.CONTROLLER_STATUS, latched)
 status.publish(String(data=json.dumps({"law": "pd", "target_deg": [1.0, 2.0, 3.0], "gains": {}})))
 torque = node.create_publisher(Float64MultiArray, contract.CONTROLLER_TORQUE, contract.rig_qos())
 truth = node.create_publisher(JointState, contract.TRUE_JOINT_STATES, contract.rig_qos())
@@ -180,7 +188,7 @@ def test_play_then_record_gives_the_same_messages(tmp_path):
     rec = player = None
     try:
         rec = start_recorder_process(out, env=env, stderr=subprocess.PIPE)
-        player = subprocess.Popen([sys.executable, "-m", "rig.bags.player", str(src), "--rate", "2",
+        player = subprocess.Popen([sys.executable, "-m", "rig.cli", "play", str(src), "--rate", "2",
                                    "--wait-for-subscribers", "--quiet"], env=env, cwd=REPO,
                                   stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         _, err = player.communicate(timeout=60)
@@ -191,9 +199,7 @@ def test_play_then_record_gives_the_same_messages(tmp_path):
 
         def flushed_count():
             try:
-                from rig.bags.bag import _salvage
-
-                return len(_salvage(out / f"{out.name}_0.mcap")[2])
+                return len(salvage(out / f"{out.name}_0.mcap")[2])
             except OSError:
                 return 0
         wait_for(lambda: flushed_count() >= expected or proc.poll() is not None, 20, "the recorder to receive all")
@@ -208,7 +214,7 @@ def test_play_then_record_gives_the_same_messages(tmp_path):
     assert set(got) == set(sent)
     for topic, items in sent.items():
         assert len(got[topic]) == len(items), topic
-        for (_, a), (_, r) in zip(items, got[topic]):
+        for (_, a), (_, r) in zip(items, got[topic], strict=True):
             # DDS hands over the payload padded to 4 bytes; our serialiser pads the same way.
             assert r == a, topic
     # The recorded timing, at twice the speed.

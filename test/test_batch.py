@@ -252,7 +252,7 @@ def test_result_indices_match_the_arrays():
 
 def test_a_batch_run_writes_a_bag_of_the_graph_topics(tmp_path):
     from rig.base import contract
-    from rig.bags.bag import open_bag
+    from rig.bags import open_bag
 
     r = run_experiment("buap_45_45_90", law="he1", duration_s=0.05)
     path = r.to_bag(tmp_path / "run")

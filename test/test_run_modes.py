@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from rig.base import contract
-from rig.bags.bag import open_bag
+from rig.bags import open_bag
 
 pytestmark = pytest.mark.timeout(200)
 DURATION_S = "1.5"

@@ -65,7 +65,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from rig.base import contract
-from rig.bags.bag import open_bag
+from rig.bags import open_bag
 from rig.base.errors import BagError
 
 SETTLING_BAND = 0.02

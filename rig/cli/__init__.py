@@ -16,8 +16,8 @@ import sys
 COMMAND_MODULES = (
     "rig.engines.launcher",   # run
     "rig.runtime.param",      # param get|set
-    "rig.bags.recorder",   # record
-    "rig.bags.player",     # play
+    "rig.cli.record",      # record
+    "rig.cli.play",        # play
     "rig.cli.bag",    # info, recover
     "rig.analysis.analysis",   # analyze, compare
     "rig.studies.reproduce",  # reproduce

@@ -4,11 +4,14 @@ from __future__ import annotations
 
 import json
 import sys
-from datetime import datetime, timezone
+from datetime import UTC, datetime
+
+from rig.bags import bag_info, recover
+from rig.base.errors import BagError
 
 
 def _when(ns: int) -> str:
-    dt = datetime.fromtimestamp(ns / 1e9, tz=timezone.utc)
+    dt = datetime.fromtimestamp(ns / 1e9, tz=UTC)
     return f"{dt.strftime('%b %d %Y %H:%M:%S')}.{ns % 1_000_000_000:09d} UTC ({ns / 1e9:.9f})"
 
 
@@ -20,35 +23,8 @@ def _size(nbytes: int) -> str:
     return ""
 
 
-def bag_info(path) -> dict:
-    """Duration, start, end, message count and per topic type, count, mean frequency (JSON-ready)."""
-    from rig.bags.bag import open_bag
-
-    bag = open_bag(path)
-    first, last = {}, {}
-    for m in bag.messages():
-        first.setdefault(m.topic, m.log_time_ns)
-        last[m.topic] = m.log_time_ns
-    topics = []
-    for name, t in sorted(bag.topics.items()):
-        span = (last.get(name, 0) - first.get(name, 0)) / 1e9
-        freq = (t.count - 1) / span if t.count > 1 and span > 0 else None
-        topics.append({"name": name, "type": t.type, "count": t.count, "serialization_format": t.serialization_format,
-                       "frequency_hz": freq, "type_description_hash": t.type_description_hash,
-                       "qos": [{k: q.get(k) for k in ("reliability", "durability", "history", "depth")}
-                               for q in t.offered_qos_profiles]})
-    meta = bag.metadata or {}
-    return {
-        "path": str(bag.path), "files": [str(f.name) for f in bag.files],
-        "size_bytes": sum(f.stat().st_size for f in bag.files),
-        "storage_identifier": meta.get("storage_identifier", "mcap"),
-        "metadata_version": meta.get("version"), "ros_distro": meta.get("ros_distro"),
-        "duration_s": bag.duration_ns / 1e9, "start_ns": bag.start_ns, "end_ns": bag.end_ns,
-        "message_count": bag.message_count, "topics": topics,
-    }
-
-
 def format_info(info: dict) -> str:
+    """The text ``rig info`` prints for :func:`rig.bags.bag_info`'s ``info``."""
     w = max([len(t["name"]) for t in info["topics"]] + [5])
     wt = max([len(t["type"]) for t in info["topics"]] + [4])
     lines = [
@@ -70,8 +46,6 @@ def format_info(info: dict) -> str:
 
 
 def cmd_info(args) -> int:
-    from rig.base.errors import BagError
-
     try:
         info = bag_info(args.bag)
     except (BagError, OSError) as exc:
@@ -82,9 +56,6 @@ def cmd_info(args) -> int:
 
 
 def cmd_recover(args) -> int:
-    from rig.bags.bag import recover
-    from rig.base.errors import BagError
-
     try:
         rep = recover(args.bag, keep_backup=not args.no_backup)
     except (BagError, OSError) as exc:

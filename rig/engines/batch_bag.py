@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 
-from rig.bags.bag import BagWriter, Serializer, _stamp, float64_array, joint_state, qos_dict
+from rig.bags import BagWriter, Serializer, float64_array, joint_state, qos_dict, stamp as _stamp
 from rig.base import contract
 
 

@@ -74,7 +74,7 @@ def cmd_run(args) -> int:
     overrides, calibration = plant_calibration(robot, args.calibration)
     bag_dir = None
     if not args.no_record:
-        from rig.bags.recorder import default_output
+        from rig.bags import default_output
 
         bag_dir = Path(args.bag) if args.bag else default_output(values["law"])
         if bag_dir.exists() and any(bag_dir.iterdir()):
@@ -165,7 +165,7 @@ def run_graph(args, cfg_path, robot, values, bag_dir, extra=None) -> dict:
     children, recorder = [], None
     try:
         if bag_dir is not None:
-            from rig.bags.recorder import start_recorder_process
+            from rig.bags import start_recorder_process
 
             log = open(log_dir / "recorder.log", "wb")
             proc = start_recorder_process(bag_dir, env=env, use_sim_time=lockstep, stdout=log, stderr=log)
@@ -181,7 +181,7 @@ def run_graph(args, cfg_path, robot, values, bag_dir, extra=None) -> dict:
 
         def before_enable(spin):
             if recorder is not None:
-                from rig.bags.recorder import wait_recorder_ready
+                from rig.bags import wait_recorder_ready
 
                 wait_recorder_ready(recorder.popen, received=not lockstep, spin=spin)
 
@@ -198,7 +198,7 @@ def run_graph(args, cfg_path, robot, values, bag_dir, extra=None) -> dict:
     finally:
         stop(children)
         if recorder is not None:
-            from rig.bags.recorder import stop_recorder_process
+            from rig.bags import stop_recorder_process
 
             if not lockstep:
                 drain_recorder(recorder.popen)
@@ -213,7 +213,7 @@ def drain_recorder(proc, expected=None, timeout_s: float = 30.0) -> None:
     is simulated: wait until it has received ``expected`` messages on every sample topic. In realtime (``expected`` None) wait until its counts stop
     moving for 0.3 s. Either way at most ``timeout_s``.
     """
-    from rig.bags.recorder import recorder_status
+    from rig.bags import recorder_status
 
     topics = (contract.TRUE_JOINT_STATES, contract.ENCODER_COUNTS, contract.JOINT_STATES,
               contract.DEFAULT_COMMAND_TOPIC, contract.controller_topic(contract.CONTROLLER_TORQUE_RAW))

@@ -33,7 +33,7 @@ def run_experiment(config, law=None, target_deg=None, duration_s: float = 5.0, s
     import yaml
 
     from rig.engines.batch import Influences, Result
-    from rig.bags.bag import open_bag
+    from rig.bags import open_bag
     from rig.engines.experiment import prepare
     from rig.engines.launcher import run_graph
 

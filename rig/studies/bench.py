@@ -105,7 +105,7 @@ def realtime(config: str, duration_s: float, domain_id: int) -> dict:
     from rig.engines.experiment import load_experiment, resolve
     from rig.engines.launcher import NODES, run_overrides
     from rig.base.processes import Child, apply_ros_env, executable, ros_env, start, stop
-    from rig.bags.recorder import start_recorder_process, stop_recorder_process, wait_recorder_ready
+    from rig.bags import start_recorder_process, stop_recorder_process, wait_recorder_ready
 
     cfg_path = resolve(config)
     exp = load_experiment(cfg_path)
