@@ -34,7 +34,10 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from rig import contract  # noqa: E402
+import numpy as np  # noqa: E402
+
+from rig.bags import Bag, received_counts, start_recorder_process, stop_recorder_process, wait_recorder_ready  # noqa: E402
+from rig.base import contract  # noqa: E402
 from rig.base.processes import executable, pick_domain_id, ros_env, rss_kb, start, stop  # noqa: E402
 from rig.base.robots import config_dir  # noqa: E402
 
@@ -72,13 +75,7 @@ node.destroy_node(); rclpy.try_shutdown()
 """
 
 
-
-
 def analyse_bag(bag_dir: Path, period_ns: int) -> dict:
-    import numpy as np
-
-    from rig.bags import Bag, received_counts
-
     bag = Bag(bag_dir)
     out = {"topics": {name: info.count for name, info in bag.topics.items()}}
     # What the recorder's callbacks received (its own count, in metadata.yaml) against what
@@ -112,8 +109,6 @@ def main(argv=None) -> int:
     ap.add_argument("--json", type=Path, help="also write the result here")
     ap.add_argument("--keep", type=Path, help="keep the bag here (default: a temp folder, deleted)")
     args = ap.parse_args(argv)
-
-    from rig.bags import start_recorder_process, stop_recorder_process, wait_recorder_ready
 
     domain = pick_domain_id()
     env = ros_env(domain)

@@ -314,3 +314,61 @@ def test_reader_and_writer_need_no_rclpy(ours):
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=REPO, timeout=60)
     assert out.returncode == 0, out.stderr
     assert out.stdout.split() == ["2401", "2401"]
+
+
+def test_recorder_command_carries_its_settings(tmp_path):
+    cmd = rbag.recorder_command(tmp_path / "b", topics=[STATUS], use_sim_time=True, status_file=tmp_path / "s.json")
+    assert cmd[1:3] == ["-m", "rig.bags.recorder"] and len(cmd) == 4
+    settings = rbag.RecorderSettings.from_json(cmd[3])
+    assert settings == rbag.RecorderSettings(str(tmp_path / "b"), [STATUS], False, True, str(tmp_path / "s.json"),
+                                             quiet=True)
+    assert rbag.RecorderSettings.from_json(settings.to_json()) == settings
+
+
+def test_recorder_adapts_its_subscriptions_to_the_offered_qos():
+    from rclpy.qos import DurabilityPolicy as D
+    from rclpy.qos import QoSProfile
+    from rclpy.qos import ReliabilityPolicy as R
+
+    from rig.bags.recorder import adapted_qos
+
+    def offered(*policies):
+        return [QoSProfile(depth=1, reliability=r, durability=d) for r, d in policies]
+
+    assert adapted_qos(offered((R.RELIABLE, D.VOLATILE))) == (R.RELIABLE, D.VOLATILE)
+    assert adapted_qos(offered((R.RELIABLE, D.TRANSIENT_LOCAL), (R.BEST_EFFORT, D.TRANSIENT_LOCAL))) == (
+        R.BEST_EFFORT, D.TRANSIENT_LOCAL)
+    assert adapted_qos(offered((R.RELIABLE, D.TRANSIENT_LOCAL), (R.RELIABLE, D.VOLATILE))) == (R.RELIABLE, D.VOLATILE)
+    # A publisher whose QoS discovery has not filled in yet: no decision.
+    assert adapted_qos(offered((R.SYSTEM_DEFAULT, D.VOLATILE))) is None
+
+
+def test_offered_qos_round_trips_through_rclpy():
+    latched = rbag.qos_dict(depth=1, durability="transient_local")
+    profile = rbag.qos.replay_profile([latched])
+    assert rbag.qos.qos_from_profile(profile) == {**latched, **{k: rbag.qos.duration_dict(0) for k in (
+        "deadline", "lifespan", "liveliness_lease_duration")}, "liveliness": "system_default"}
+    best_effort = rbag.qos.replay_profile([rbag.qos_dict(reliability="best_effort")])
+    assert rbag.qos.qos_from_profile(best_effort)["reliability"] == "best_effort"
+    assert best_effort.depth == rbag.qos.REPLAY_DEPTH
+
+
+def test_player_refuses_what_it_cannot_play(ours, tmp_path):
+    from rig.bags.player import select_topics
+
+    path, sent = ours
+    bag = open_bag(path)
+    assert sorted(select_topics(bag)) == sorted(sent)
+    assert select_topics(bag, [STATUS]) == [STATUS]
+    with pytest.raises(BagError, match="no topic /nothing in the bag"):
+        select_topics(bag, ["/nothing"])
+    clock_only = tmp_path / "clock_only"
+    with BagWriter(clock_only) as w:
+        w.write(contract.CLOCK, START_NS, Serializer()("rosgraph_msgs/msg/Clock", {"clock": rbag.stamp(START_NS)}),
+                type_name=contract.TYPES[contract.CLOCK])
+    assert select_topics(open_bag(clock_only)) == [contract.CLOCK]
+    with pytest.raises(BagError, match="nothing to play"):
+        select_topics(open_bag(clock_only), clock=True)
+    from rig.bags.player import play
+
+    assert play(path, rate=0) == 2 and play(path, topics=["/nothing"]) == 2

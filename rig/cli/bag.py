@@ -70,17 +70,20 @@ def cmd_recover(args) -> int:
     return 0
 
 
-def register(subparsers) -> None:
-    p = subparsers.add_parser("info", help="what a bag holds (as ros2 bag info)",
-                              description="Duration, start, message count and, per topic, type, count and "
-                                          "mean frequency of a rosbag2 MCAP bag or .mcap file.")
+def _bag_command(subparsers, name: str, func, help_text: str, description: str):
+    """A subcommand taking one BAG argument."""
+    p = subparsers.add_parser(name, help=help_text, description=description)
     p.add_argument("bag", help="bag directory or .mcap file")
-    p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.set_defaults(func=cmd_info)
+    p.set_defaults(func=func)
+    return p
 
-    r = subparsers.add_parser("recover", help="rebuild a bag whose recorder was killed",
-                              description="Rewrite a complete, readable bag (and its metadata.yaml) from an "
-                                          "MCAP file truncated by a SIGKILL: every complete chunk is kept.")
-    r.add_argument("bag", help="bag directory or .mcap file")
-    r.add_argument("--no-backup", action="store_true", help="do not keep the damaged file as <file>.truncated")
-    r.set_defaults(func=cmd_recover)
+
+def register(subparsers) -> None:
+    info = _bag_command(subparsers, "info", cmd_info, "what a bag holds (as ros2 bag info)",
+                        "Duration, start, message count and, per topic, type, count and "
+                        "mean frequency of a rosbag2 MCAP bag or .mcap file.")
+    info.add_argument("--json", action="store_true", help="print one JSON object")
+    rec = _bag_command(subparsers, "recover", cmd_recover, "rebuild a bag whose recorder was killed",
+                       "Rewrite a complete, readable bag (and its metadata.yaml) from an "
+                       "MCAP file truncated by a SIGKILL: every complete chunk is kept.")
+    rec.add_argument("--no-backup", action="store_true", help="do not keep the damaged file as <file>.truncated")
