@@ -160,12 +160,14 @@ class Recorder(Node):
         return self.writer.close()
 
     def destroy_node(self) -> None:
-        info = self.finish()
-        if not self.settings.quiet:
-            print(f"{self.settings.output}: {info['message_count']} messages, "
-                  f"{info['duration']['nanoseconds'] / 1e9:.3f} s, "
-                  f"{len(info['topics_with_message_count'])} topics", file=sys.stderr, flush=True)
-        super().destroy_node()
+        try:
+            info = self.finish()
+            if not self.settings.quiet:
+                print(f"{self.settings.output}: {info['message_count']} messages, "
+                      f"{info['duration']['nanoseconds'] / 1e9:.3f} s, "
+                      f"{len(info['topics_with_message_count'])} topics", file=sys.stderr, flush=True)
+        finally:
+            super().destroy_node()
 
 
 def record(settings: RecorderSettings) -> int:
