@@ -17,8 +17,8 @@ import pytest
 
 from rig import analysis
 from rig.analysis import metrics
-from rig.bags import bag as rbag
-from rig.bags.bag import BagWriter, Serializer, joint_state
+import rig.bags as rbag
+from rig.bags import BagWriter, Serializer, joint_state
 from rig.base import contract
 from rig.base.robots import load_robot
 from rig.cli import analyze as analyze_cli

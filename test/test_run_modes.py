@@ -9,7 +9,7 @@ import sys
 import numpy as np
 import pytest
 
-from rig.bags.bag import open_bag
+from rig.bags import open_bag
 from rig.base import contract
 from rig.base.robots import load_robot
 

@@ -35,7 +35,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from rig.bags.bag import open_bag
+from rig.bags import open_bag
 from rig.base import contract
 from rig.base.errors import AnalysisError
 from rig.base.robots import ROBOTS, load_robot

@@ -199,7 +199,7 @@ class Result:
         return out
 
     def to_bag(self, path) -> str:
-        """Write the run as a rosbag2/MCAP bag of the graph's topics (via :mod:`rig.bags.bag`)."""
+        """Write the run as a rosbag2/MCAP bag of the graph's topics (via :func:`rig.engines.batch_bag.write_result`)."""
         from rig.engines.batch_bag import write_result
 
         return write_result(self, path)

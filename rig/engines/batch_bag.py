@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 
-from rig.bags.bag import BagWriter, Serializer, _stamp, float64_array, joint_state, qos_dict
+from rig.bags import BagWriter, Serializer, float64_array, joint_state, qos_dict, stamp
 from rig.base import contract
 
 
@@ -38,7 +38,7 @@ def write_result(result, path, start_ns: int = 0) -> str:
         zero = [0.0] * len(names)
         for k in range(n + 1):
             t = start_ns + k * T_ns
-            w.write(contract.CLOCK, t, ser("rosgraph_msgs/msg/Clock", {"clock": _stamp(t)}))
+            w.write(contract.CLOCK, t, ser("rosgraph_msgs/msg/Clock", {"clock": stamp(t)}))
             final = k == n
             q, qd = (result.q_final, result.qd_final) if final else (result.q[k], result.qd[k])
             w.write(contract.TRUE_JOINT_STATES, t, ser("sensor_msgs/msg/JointState", joint_state(
