@@ -446,3 +446,14 @@ def test_sliding_friction_kernel_equals_the_oracle(buap_robot):
         got = [sliding_friction(fr, i, v[i], d[i]) for i in range(3)]
         np.testing.assert_allclose(got, expected, rtol=1e-14, atol=1e-15)
     np.testing.assert_array_equal(sliding(friction, np.zeros(3), np.zeros(3)), 0.0)
+
+
+def test_the_gravity_kernel_and_the_robot_files_agree_on_each_model():
+    """rig.base.gravity (a kernel module: it may import only kernel modules) states each model's
+    number of gravity coefficients for the kernels; rig.base.robots.MODELS states it for the robot
+    files. The two must say the same."""
+    from rig.base.gravity import GRAVITY_COEFFICIENTS, MODEL_KINDS
+    from rig.base.robots import MODELS
+
+    assert set(MODEL_KINDS) == set(MODELS)
+    assert {m: GRAVITY_COEFFICIENTS[k] for m, k in MODEL_KINDS.items()} == {m: f.gravity_terms for m, f in MODELS.items()}

@@ -12,12 +12,23 @@ import math
 import os
 import sys
 from pathlib import Path
+from typing import NamedTuple
 
 import yaml
 
 from rig.base.errors import ConfigError
 
-ROBOTS = ("buap_3dof", "sanchez_2dof")
+
+class ModelFacts(NamedTuple):
+    """What a robot model is, whatever its file says: joints and gravity coefficients."""
+
+    joints: int
+    gravity_terms: int
+
+
+#: The robot models, each a closed form of docs/model.md (§1: the 3-DOF arm, §3: the 2-DOF robot).
+MODELS = {"buap_3dof": ModelFacts(joints=3, gravity_terms=2), "sanchez_2dof": ModelFacts(joints=2, gravity_terms=1)}
+ROBOTS = tuple(MODELS)
 
 
 def read_yaml(path):
@@ -98,60 +109,77 @@ def load_robot(name_or_path) -> dict:
     data = read_yaml(path)
     if not isinstance(data, dict):
         raise ConfigError(path, "-", "expected a mapping at the top level")
+    model = _model(path, data)
+    n = len(_joint_names(path, data, model))
+    out = {"path": str(path), "name": data.get("name", model), "model": model, "n": n,
+           "sample_period_s": _sample_period(path, data), "joint_names": list(_get(path, data, "joints.names")),
+           **_joints(path, data, n), "physical": _get(path, data, "physical"),
+           "friction": _friction(path, data, n)}
+    out["nominal_gravity_nm"] = _nominal_gravity(path, data, model, out["physical"])
+    return out
+
+
+def _model(path, data) -> str:
     model = _get(path, data, "model")
     if model not in ROBOTS:
         raise ConfigError(path, "model", f"unknown model {model!r} (known: {', '.join(ROBOTS)})")
+    return model
+
+
+def _joint_names(path, data, model) -> list:
     names = _get(path, data, "joints.names")
     if not isinstance(names, list) or not all(isinstance(s, str) for s in names) or len(set(names)) != len(names):
         raise ConfigError(path, "joints.names", "expected a list of distinct joint names")
-    n = len(names)
-    expected_n = {"buap_3dof": 3, "sanchez_2dof": 2}[model]
-    if n != expected_n:
-        raise ConfigError(path, "joints.names", f"model {model} has {expected_n} joints, got {n}")
+    if len(names) != MODELS[model].joints:
+        raise ConfigError(path, "joints.names", f"model {model} has {MODELS[model].joints} joints, got {len(names)}")
+    return names
+
+
+def _sample_period(path, data) -> float:
     period = _get(path, data, "sample_period_s")
     if not isinstance(period, (int, float)) or not 0 < period < 1:
         raise ConfigError(path, "sample_period_s", f"expected a period in (0, 1) s, got {period!r}")
-    j = data["joints"]
-    out = {
-        "path": str(path),
-        "name": data.get("name", model),
-        "model": model,
-        "n": n,
-        "sample_period_s": float(period),
-        "joint_names": list(names),
-        "torque_limit_nm": _floats(path, "joints.torque_limit_nm", _get(path, data, "joints.torque_limit_nm"), n, positive=True),
-        "counts_per_rev": _floats(path, "joints.counts_per_rev", _get(path, data, "joints.counts_per_rev"), n, positive=True),
-        "position_min_deg": _floats(path, "joints.position_min_deg", _get(path, data, "joints.position_min_deg"), n),
-        "position_max_deg": _floats(path, "joints.position_max_deg", _get(path, data, "joints.position_max_deg"), n),
-        "physical": _get(path, data, "physical"),
-    }
+    return float(period)
+
+
+def _joints(path, data, n) -> dict:
+    """The per-joint facts: torque limits [N·m], encoder counts per revolution, travel [deg]."""
+    def floats(key, **kw):
+        return _floats(path, f"joints.{key}", _get(path, data, f"joints.{key}"), n, **kw)
+
+    out = {"torque_limit_nm": floats("torque_limit_nm", positive=True),
+           "counts_per_rev": floats("counts_per_rev", positive=True),
+           "position_min_deg": floats("position_min_deg"), "position_max_deg": floats("position_max_deg")}
     if not all(float(c).is_integer() for c in out["counts_per_rev"]):
         raise ConfigError(path, "joints.counts_per_rev", "counts per revolution must be integers")
     out["counts_per_rev"] = [int(c) for c in out["counts_per_rev"]]
     if any(lo >= hi for lo, hi in zip(out["position_min_deg"], out["position_max_deg"])):
         raise ConfigError(path, "joints.position_min_deg", "each minimum must be below its maximum")
-    del j
-    fr = _get(path, data, "friction")
-    out["friction"] = {
-        key: _floats(path, f"friction.{key}", _get(path, data, f"friction.{key}"), n, nonnegative=True)
-        for key in ("viscous_nms_per_rad", "coulomb_nm", "static_nm", "stribeck_velocity_rad_per_s")
-    }
-    del fr
-    if any(s < c for s, c in zip(out["friction"]["static_nm"], out["friction"]["coulomb_nm"])):
+    return out
+
+
+def _friction(path, data, n) -> dict:
+    """Viscous [N·m·s/rad], Coulomb and static [N·m] friction and the Stribeck velocity [rad/s]."""
+    fr = {key: _floats(path, f"friction.{key}", _get(path, data, f"friction.{key}"), n, nonnegative=True)
+          for key in ("viscous_nms_per_rad", "coulomb_nm", "static_nm", "stribeck_velocity_rad_per_s")}
+    if any(s < c for s, c in zip(fr["static_nm"], fr["coulomb_nm"])):
         raise ConfigError(path, "friction.static_nm", "static friction must be >= Coulomb friction")
-    if not all(v > 0 for v in out["friction"]["stribeck_velocity_rad_per_s"]):
+    if not all(v > 0 for v in fr["stribeck_velocity_rad_per_s"]):
         raise ConfigError(path, "friction.stribeck_velocity_rad_per_s", "values must be > 0")
-    ng = {"buap_3dof": 2, "sanchez_2dof": 1}[model]
-    if "nominal_gravity_nm" in data:
-        out["nominal_gravity_nm"] = _floats(path, "nominal_gravity_nm", data["nominal_gravity_nm"], ng)
-    elif model == "buap_3dof":
-        raise ConfigError(path, "nominal_gravity_nm", "missing")
+    return fr
+
+
+def _nominal_gravity(path, data, model, physical) -> list:
+    """The gravity coefficients the controller compensates [N·m] (implied by ``physical`` if absent)."""
     try:
-        from_physical = _implied_gravity(model, out["physical"])
+        from_physical = _implied_gravity(model, physical)
     except (KeyError, TypeError, ValueError) as exc:
         raise ConfigError(path, "physical", f"incomplete or malformed ({exc})") from None
-    out.setdefault("nominal_gravity_nm", from_physical)
-    return out
+    if "nominal_gravity_nm" in data:
+        return _floats(path, "nominal_gravity_nm", data["nominal_gravity_nm"], MODELS[model].gravity_terms)
+    if model == "buap_3dof":
+        raise ConfigError(path, "nominal_gravity_nm", "missing")
+    return from_physical
 
 
 def _implied_gravity(model: str, ph: dict) -> list:
