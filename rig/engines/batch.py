@@ -199,7 +199,7 @@ class Result:
         return out
 
     def to_bag(self, path) -> str:
-        """Write the run as a rosbag2/MCAP bag of the graph's topics (via :func:`rig.engines.batch_bag.write_result`)."""
+        """Write the run as the bag a lockstep graph run records (:func:`rig.engines.batch_bag.write_result`)."""
         from rig.engines.batch_bag import write_result
 
         return write_result(self, path)
@@ -240,14 +240,35 @@ def run_experiment(config, law=None, target_deg=None, duration_s: float = 5.0, s
     if not duration_s > 0:
         raise ValueError(f"duration_s must be > 0, got {duration_s}")
     robot = exp.robot
-    n, T = robot["n"], robot["sample_period_s"]
     steps = int(exp.plant["substeps"] if substeps is None else substeps)
     draws = draw_influences(int(seed), robot["counts_per_rev"], robot["torque_limit_nm"], **infl.as_dict())
     plant = _plant(exp, plant_overrides or {}, draws, steps)
-    estimator = BackwardDifference(robot["counts_per_rev"], T)  # as encoder_node
-    reg = regulator(exp.controller, robot)  # as controller_node
+    N = round(duration_s / robot["sample_period_s"])
+    logs, final, wall = _closed_loop(plant, BackwardDifference(robot["counts_per_rev"], robot["sample_period_s"]),
+                                     regulator(exp.controller, robot), draws, N)
+    q0 = np.zeros(robot["n"]) if draws.q0_rad is None else draws.q0_rad
+    return Result(
+        config=exp.path, robot=robot["name"], joint_names=list(robot["joint_names"]),
+        law=exp.controller["law"], target_deg=np.asarray(exp.controller["target_deg"], dtype=float),
+        gains={k: list(v) for k, v in gains_of(exp.controller).items()},
+        period_s=plant.dt_s, duration_s=N * plant.dt_s, substeps=steps, seed=int(seed),
+        influences=infl.as_dict(),
+        plant={"friction": {k: [float(x) for x in v] for k, v in asdict(plant.friction).items()},
+               "gravity_nm": [float(v) for v in plant.model.gravity_nm],
+               "friction_factors": [float(v) for v in draws.friction_factors],
+               "q0_rad": [float(v) for v in q0]},
+        t=np.arange(N) * plant.dt_s, wall_s=wall, **logs, **final,
+    )
 
-    N = round(duration_s / T)
+
+def _closed_loop(plant: Plant, estimator: BackwardDifference, reg, draws, n_samples: int):
+    """Run the compiled closed loop (:func:`rig.engines.closed_loop.run_loop`) for ``n_samples``.
+
+    Returns ``(logs, final, wall_s)``: the per-sample logs of shape (N, n) — q, q̇, applied τ and
+    what the graph senses and commands (counts, estimate, τ, τ_raw) — and, in ``final``, the state
+    at t = N·T with the final sample the graph senses and answers but does not apply.
+    """
+    N, n, T = n_samples, plant.q.shape[0], plant.dt_s
     arr = {k: np.empty((N, n)) for k in ("q", "qd", "tau_applied")}
     sensed = {k: np.empty((N + 1, n)) for k in ("q_est", "qd_est", "tau_cmd", "tau_raw")}
     sensed["counts"] = np.empty((N + 1, n), dtype=np.int64)
@@ -257,24 +278,12 @@ def run_experiment(config, law=None, target_deg=None, duration_s: float = 5.0, s
     q_final, qd_final = np.empty(n), np.empty(n)
     t0 = time.perf_counter()
     run_loop(plant.model.kind, plant.model.kernel_constants(), plant.friction_rows, plant.torque_limit_nm, T,
-             steps, plant.q, estimator.cpr.astype(np.float64), estimator.rad_per_count, *reg.kernel_args,
+             plant.substeps, plant.q, estimator.cpr.astype(np.float64), estimator.rad_per_count, *reg.kernel_args,
              noise, N, arr["q"], arr["qd"], sensed["counts"], sensed["q_est"], sensed["qd_est"],
              sensed["tau_cmd"], sensed["tau_raw"], arr["tau_applied"], q_final, qd_final)
     wall = time.perf_counter() - t0
-
-    q0 = draws.q0_rad
-    return Result(
-        config=exp.path, robot=robot["name"], joint_names=list(robot["joint_names"]),
-        law=exp.controller["law"], target_deg=np.asarray(exp.controller["target_deg"], dtype=float),
-        gains={k: list(v) for k, v in gains_of(exp.controller).items()},
-        period_s=T, duration_s=N * T, substeps=steps, seed=int(seed), influences=infl.as_dict(),
-        plant={"friction": {k: [float(x) for x in v] for k, v in asdict(plant.friction).items()},
-               "gravity_nm": [float(v) for v in plant.model.gravity_nm],
-               "friction_factors": [float(v) for v in draws.friction_factors],
-               "q0_rad": [float(v) for v in (np.zeros(n) if q0 is None else q0)]},
-        t=np.arange(N) * T, q_final=q_final, qd_final=qd_final, wall_s=wall, **arr,
-        **{k: v[:N] for k, v in sensed.items()}, final_sample=Sample(**{k: v[N] for k, v in sensed.items()}),
-    )
+    final = {"q_final": q_final, "qd_final": qd_final, "final_sample": Sample(**{k: v[N] for k, v in sensed.items()})}
+    return {**arr, **{k: v[:N] for k, v in sensed.items()}}, final, wall
 
 
 def _plant(exp, overrides: dict, draws, substeps: int) -> Plant:
