@@ -233,9 +233,9 @@ def record(output, topics=None, all_topics=False, use_sim_time=False, ros_args=N
            status_file=None) -> int:
     """Run the recorder in this process until SIGINT/SIGTERM; returns the exit code."""
     import rclpy
-    from rclpy.executors import ExternalShutdownException
 
     from rig.base.errors import BagError
+    from rig.runtime.ros_main import make_executor, spin_until_shutdown
 
     output = Path(output)
     rclpy.init(args=["rig_recorder", "--ros-args", *ros_args] if ros_args else None)
@@ -249,18 +249,9 @@ def record(output, topics=None, all_topics=False, use_sim_time=False, ros_args=N
             return 2
         if not quiet:
             print(f"recording to {output}", file=sys.stderr, flush=True)
-        try:
-            from rclpy.experimental import EventsExecutor
-            executor = EventsExecutor()
-        except ImportError:  # pragma: no cover
-            from rclpy.executors import SingleThreadedExecutor
-            executor = SingleThreadedExecutor()
+        executor = make_executor()
         executor.add_node(node)
-        try:
-            while rclpy.ok():
-                executor.spin_once(timeout_sec=0.1)
-        except (KeyboardInterrupt, ExternalShutdownException):
-            pass
+        spin_until_shutdown(executor)
     finally:
         if node is not None:
             info = node.finish()

@@ -15,6 +15,10 @@ from __future__ import annotations
 
 import gc
 import sys
+import time
+
+from rig.base import contract
+from rig.base.errors import ConfigError
 
 #: gc.set_threshold for the spinning nodes (Python's default is (700, 10, 10)).
 GC_THRESHOLD = (50_000, 20, 100)
@@ -29,8 +33,6 @@ def run_nodes(nodes_factory, args=None) -> int:
     """Create the nodes with ``nodes_factory()`` and spin them under one executor until shutdown."""
     import rclpy
     from rclpy.executors import ExternalShutdownException
-
-    from rig.base.errors import ConfigError
 
     rclpy.init(args=args)
     nodes = []
@@ -47,19 +49,13 @@ def run_nodes(nodes_factory, args=None) -> int:
             if not rclpy.ok():
                 return 0
             raise
-        try:
-            from rclpy.experimental import EventsExecutor
-            executor = EventsExecutor()
-        except ImportError:  # pragma: no cover - older rclpy
-            from rclpy.executors import SingleThreadedExecutor
-            executor = SingleThreadedExecutor()
+        executor = make_executor()
         for node in nodes:
             executor.add_node(node)
         gc.collect()
         gc.freeze()
         gc.set_threshold(*GC_THRESHOLD)
-        while rclpy.ok():
-            executor.spin_once(timeout_sec=0.1)
+        spin_until_shutdown(executor)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
@@ -68,6 +64,33 @@ def run_nodes(nodes_factory, args=None) -> int:
         if rclpy.ok():
             rclpy.shutdown()
     return 0
+
+
+def make_executor():
+    """The executor every rig process spins: rclpy's EventsExecutor, else (an older rclpy) SingleThreadedExecutor."""
+    try:
+        from rclpy.experimental import EventsExecutor
+    except ImportError:  # pragma: no cover - older rclpy
+        from rclpy.executors import SingleThreadedExecutor
+
+        return SingleThreadedExecutor()
+    return EventsExecutor()
+
+
+def spin_until_shutdown(executor, timeout_s: float = 0.1) -> None:
+    """Spin ``executor`` until rclpy shuts down; SIGINT/SIGTERM end it quietly.
+
+    ``spin_once`` with a timeout rather than ``spin``: the EventsExecutor notices the
+    shutdown of the context only between two calls.
+    """
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+
+    try:
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=timeout_s)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
 
 
 class HoldUntilMatched:
@@ -106,8 +129,6 @@ def declare_lockstep(node):
     """Declare ``mode`` and ``observers``; returns (lockstep?, observers, QoS for the rig topics)."""
     from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
 
-    from rig.base import contract
-
     mode = node.declare_parameter("mode", "realtime", ParameterDescriptor(
         description="realtime (wall timers) or lockstep (simulated time, one step per command)",
         read_only=True)).value
@@ -134,8 +155,6 @@ class Diagnostics:
         from diagnostic_msgs.msg import DiagnosticArray
         from rclpy.clock import Clock, ClockType
 
-        from rig.base import contract
-
         self.node, self.name, self.report, self.meter = node, name, report, meter
         self.pub = node.create_publisher(DiagnosticArray, contract.DIAGNOSTICS, 10)
         self._wall = Clock(clock_type=ClockType.SYSTEM_TIME)
@@ -158,8 +177,6 @@ class Diagnostics:
 
 def log_rejection(node, rejections, what: str, reason: str) -> None:
     """Count a rejected input and log it, throttled by ``rejections`` (rig.base.guard.Rejections)."""
-    import time
-
     if rejections.reject(reason, time.monotonic()):
         n = rejections.take_unlogged()
         node.get_logger().warning(
