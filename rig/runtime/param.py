@@ -1,39 +1,13 @@
-"""``rig param get|set NODE NAME [VALUE]``: what ``ros2 param`` does, over the nodes' services.
+"""Parameters of a running node, over its services: what ``ros2 param`` uses.
 
-VALUE is read as YAML (``he2``, ``2.5``, ``[45, 45, 90]``); integers are widened to
-doubles when the parameter holds doubles, so ``[45, 45, 90]`` sets a double array.
-A refused set prints the node's reason and exits 1.
+:class:`ParamClient` gets and sets the parameters of one remote node through a local
+rclpy node (``rig param``, the graph monitor and the tests use it). Values go over the
+wire as rcl_interfaces/ParameterValue: :func:`to_parameter_value` shapes a Python value
+like the parameter it replaces (integers widened to doubles when the parameter holds
+doubles), :func:`from_parameter_value` reads one back. rclpy is imported when used.
 """
 
 from __future__ import annotations
-
-import sys
-
-from rig.base.processes import apply_ros_env
-
-
-def register(sub) -> None:
-    import argparse
-
-    # The options are accepted before and after the action (`rig param --domain-id 3 get …`
-    # and `rig param get … --domain-id 3`).
-    common = argparse.ArgumentParser(add_help=False)
-    common.add_argument("--domain-id", type=int, default=argparse.SUPPRESS,
-                        help="ROS_DOMAIN_ID of the graph (default: $ROS_DOMAIN_ID)")
-    common.add_argument("--timeout", type=float, default=argparse.SUPPRESS,
-                        help="seconds to wait for the node (default 5)")
-    p = sub.add_parser("param", help="get or set a parameter of a running node", parents=[common])
-    p.set_defaults(domain_id=None, timeout=5.0)
-    ps = p.add_subparsers(dest="action", metavar="ACTION")
-    ps.required = True
-    g = ps.add_parser("get", help="print a parameter's value", parents=[common])
-    g.add_argument("node")
-    g.add_argument("name")
-    s = ps.add_parser("set", help="set a parameter (the node may refuse, with its reason)", parents=[common])
-    s.add_argument("node")
-    s.add_argument("name")
-    s.add_argument("value")
-    p.set_defaults(func=cmd_param)
 
 
 def _node_name(name: str) -> str:
@@ -125,36 +99,3 @@ class ParamClient:
         request = SetParameters.Request(parameters=[Parameter(name=name, value=to_parameter_value(value, like))])
         result = self._call(self._set, request).results[0]
         return result.successful, result.reason
-
-
-def cmd_param(args) -> int:
-    import rclpy
-    import yaml
-
-    apply_ros_env(args.domain_id)
-    rclpy.init()
-    node = None
-    try:
-        node = rclpy.create_node("rig_param")
-        client = ParamClient(node, args.node, args.timeout)
-        try:
-            if args.action == "get":
-                print(yaml.safe_dump(client.get(args.name), default_flow_style=True).strip().removesuffix("\n..."))
-                return 0
-            try:
-                value = yaml.safe_load(args.value)
-            except yaml.YAMLError:
-                value = args.value
-            ok, reason = client.set(args.name, value)
-        except (TimeoutError, KeyError, ValueError) as exc:
-            print(f"rig param: {exc.args[0] if exc.args else exc}", file=sys.stderr)
-            return 2
-        if ok:
-            print(f"set {args.name} on {client.target}")
-            return 0
-        print(f"rig param: {client.target} refused {args.name}: {reason}", file=sys.stderr)
-        return 1
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.shutdown()
