@@ -10,13 +10,20 @@ With one seed, both give the same numbers bit for bit (the influences are drawn 
 
 from __future__ import annotations
 
-import argparse
 import tempfile
+import time
 from pathlib import Path
 
 import numpy as np
+import yaml
 
+from rig.bags.bag import open_bag
 from rig.base import contract
+from rig.base.processes import pick_domain_id
+from rig.engines import calibration
+from rig.engines.batch import Influences, Result
+from rig.engines.experiment import prepare
+from rig.engines.graph import GraphPlan, run_graph
 
 
 def run_experiment(config, law=None, target_deg=None, duration_s: float = 5.0, seed: int = 0,
@@ -28,15 +35,6 @@ def run_experiment(config, law=None, target_deg=None, duration_s: float = 5.0, s
     default a free one of its own (rig.base.processes.pick_domain_id), as ``rig run`` picks.
     ``keep_bag``: a folder to keep the bag in (default: a temporary one, removed).
     """
-    import time
-
-    import yaml
-
-    from rig.engines.batch import Influences, Result
-    from rig.bags.bag import open_bag
-    from rig.engines.experiment import prepare
-    from rig.engines.launcher import run_graph
-
     exp = prepare(config, law, target_deg)
     infl = Influences.of(influences)
     robot = exp.robot
@@ -45,25 +43,23 @@ def run_experiment(config, law=None, target_deg=None, duration_s: float = 5.0, s
     overrides = plant_overrides or {}
     gravity_nm = overrides.get("gravity_nm") if overrides.get("gravity_nm") is not None else exp.plant["gravity_nm"]
     steps = int(exp.plant["substeps"] if substeps is None else substeps)
+    values = dict(exp.controller)
 
     with tempfile.TemporaryDirectory(prefix="rig_lockstep_") as tmp:
         tmp = Path(tmp)
-        robot_ref, plant = plant_override_parameters(robot, overrides, gravity_nm, tmp)
-        plant.update({"substeps": steps, "friction_scale": float(exp.plant["friction_scale"]), "seed": int(seed),
-                      **{k: float(v) for k, v in infl.as_dict().items()}})
-        values = dict(exp.controller)
-        extra = {contract.PLANT_NODE: plant,
-                 contract.ESTIMATOR_NODE: {"robot": robot_ref},
-                 contract.CONTROLLER_NODE: {"robot": robot_ref, **{k: v for k, v in values.items()}}}
+        extra = calibration.node_parameters(robot, overrides, gravity_nm, tmp)
+        extra[contract.PLANT_NODE].update({
+            "substeps": steps, "friction_scale": float(exp.plant["friction_scale"]), "seed": int(seed),
+            **{k: float(v) for k, v in infl.as_dict().items()}})
+        extra[contract.CONTROLLER_NODE].update(values)
         cfg = tmp / "experiment.yaml"
-        cfg.write_text(yaml.safe_dump({"/**": {"ros__parameters": {"robot": robot_ref}}}))
+        cfg.write_text(yaml.safe_dump({"/**": {"ros__parameters": {"robot": extra[contract.PLANT_NODE]["robot"]}}}))
         bag_dir = Path(keep_bag) if keep_bag else tmp / "bag"
-        from rig.base.processes import pick_domain_id
-
-        args = argparse.Namespace(log_dir=tmp / "logs", domain_id=pick_domain_id() if domain_id is None else domain_id,
-                                  duration=N * T, mode="lockstep", rate_factor=0.0, composed=composed)
+        plan = GraphPlan(cfg_path=cfg, robot=robot, controller=values, n_samples=N, mode="lockstep",
+                         domain_id=pick_domain_id() if domain_id is None else domain_id, log_dir=tmp / "logs",
+                         bag_dir=bag_dir, composed=composed, extra=extra)
         t0 = time.perf_counter()
-        summary = run_graph(args, cfg, robot, values, bag_dir, extra)
+        summary = run_graph(plan)
         wall = time.perf_counter() - t0
         if summary.get("error"):
             raise RuntimeError(f"lockstep graph run failed: {summary['error']}")
@@ -79,31 +75,8 @@ def run_experiment(config, law=None, target_deg=None, duration_s: float = 5.0, s
     )
 
 
-def plant_override_parameters(robot: dict, overrides: dict, gravity_nm, folder: Path):
-    """Node parameters that give the graph's plant a calibration's friction and gravity.
-
-    The plant reads friction from its robot file, so a friction override becomes a copy of
-    the robot file with that section replaced, written into ``folder``; every node gets
-    it as ``robot`` (the controller still compensates the file's nominal gravity). The
-    true gravity goes to the plant's ``gravity_nm``. Returns (robot reference, plant
-    parameters).
-    """
-    import yaml
-
-    robot_ref = robot["path"]
-    if overrides.get("friction"):
-        data = yaml.safe_load(Path(robot["path"]).read_text())
-        data["friction"] = {k: [float(x) for x in v] for k, v in overrides["friction"].items()}
-        robot_ref = str(Path(folder) / f"{robot['name']}_override.yaml")
-        Path(robot_ref).write_text(yaml.safe_dump(data))
-    plant = {"robot": robot_ref}
-    if gravity_nm is not None:
-        plant["gravity_nm"] = [float(v) for v in gravity_nm]
-    return robot_ref, plant
-
-
 def _gains(values):
-    from controller_node.laws import GAIN_KEYS
+    from controller_node.laws import GAIN_KEYS  # numba: compiled on first use, not at `rig --help`
 
     group, keys = GAIN_KEYS[values["law"]]
     return {k: list(values[f"{group}.{k}"]) for k in keys}

@@ -1,0 +1,170 @@
+"""The graph monitor: an rclpy node in this process that watches a started rig graph.
+
+``rig run`` and ``rig bench`` both follow a run through it: wait until the graph is
+connected, enable the plant's drives, spin until a condition holds, and notice a node
+process that died. It subscribes to the rig topics raw (serialised), so that watching
+costs as little CPU as it can on a machine the nodes share, and hands each message with
+its arrival time (``time.perf_counter_ns``) to the caller's handler.
+
+Connected means: the counts, estimate and command topics each have their publisher and
+the graph's own reader (plus this monitor's subscription when it has one), the truth
+topic has its publisher and, in realtime, a first command has arrived (the controller
+already acts on the braked samples). rclpy is imported only when a monitor starts.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Self
+
+from rig.base import contract
+from rig.base.processes import apply_ros_env
+
+#: Time the graph has to connect [s].
+CONNECT_TIMEOUT_S = 30.0
+#: Time the plant has to answer the parameter service [s].
+ENABLE_TIMEOUT_S = 5.0
+#: Topics that each have exactly one reader inside the graph (robot_sim_node reads the
+#: command, encoder_node the counts, controller_node the estimate).
+READ_IN_GRAPH = (contract.ENCODER_COUNTS, contract.JOINT_STATES, contract.DEFAULT_COMMAND_TOPIC)
+
+
+def _rig_topics() -> dict:
+    """Every rig topic a monitor may read → its message class (imports the ROS messages)."""
+    from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray, Int32MultiArray
+
+    return {contract.TRUE_JOINT_STATES: JointState, contract.ENCODER_COUNTS: Int32MultiArray,
+            contract.JOINT_STATES: JointState, contract.DEFAULT_COMMAND_TOPIC: Float64MultiArray,
+            contract.controller_topic(contract.CONTROLLER_TORQUE_RAW): Float64MultiArray,
+            contract.CLOCK: Clock}
+
+
+class GraphMonitor:
+    """A context manager: ``rclpy.init``, one node and its executor; shut down on exit.
+
+    Parameters
+    ----------
+    children : list of rig.base.processes.Child
+        The processes of the graph (and recorder); one that ends is reported.
+    mode : str
+        ``"realtime"`` or ``"lockstep"``.
+    domain_id : int or None
+        ROS_DOMAIN_ID of the graph (set in this process before ``rclpy.init``).
+    handlers : dict
+        Topic → ``handler(arrival_ns, data)``, data the serialised message (bytes).
+    depth : int
+        History depth of the subscriptions (QoS of :func:`rig.base.contract.rig_qos`).
+    observe_all : bool
+        Also read every other rig topic (so that, in lockstep, the monitor is one
+        observer of each: the graph's outputs wait for it).
+    """
+
+    def __init__(self, children, mode: str, domain_id, handlers=None, depth: int = contract.LOCKSTEP_QOS_DEPTH,
+                 observe_all: bool = False, name: str = "rig_run_monitor"):
+        self.children, self.mode, self.domain_id = children, mode, domain_id
+        self.handlers = dict(handlers or {})
+        self.depth, self.observe_all, self.name = depth, observe_all, name
+        self.commands = 0
+        self.node = self.executor = None
+        self._subscribed = set()
+
+    def __enter__(self) -> Self:
+        import rclpy
+
+        from rig.runtime.ros_main import make_executor
+
+        apply_ros_env(self.domain_id)
+        rclpy.init()
+        try:
+            self.node = rclpy.create_node(self.name)
+            qos = contract.rig_qos(self.depth)
+            for topic, msg_type in _rig_topics().items():
+                if self.observe_all or topic in self.handlers or topic == contract.DEFAULT_COMMAND_TOPIC:
+                    self.node.create_subscription(msg_type, topic, self._callback(topic), qos, raw=True)
+                    self._subscribed.add(topic)
+            self.executor = make_executor()
+            self.executor.add_node(self.node)
+        except BaseException:
+            self.__exit__(None, None, None)
+            raise
+        return self
+
+    def __exit__(self, *exc) -> None:
+        import rclpy
+
+        if self.node is not None:
+            self.node.destroy_node()
+            self.node = None
+        if rclpy.ok():
+            rclpy.shutdown()
+
+    def _callback(self, topic: str):
+        handler, clock = self.handlers.get(topic), time.perf_counter_ns
+        if topic == contract.DEFAULT_COMMAND_TOPIC:
+            def on_command(data):
+                self.commands += 1
+                if handler is not None:
+                    handler(clock(), data)
+            return on_command
+        if handler is None:
+            return lambda data: None
+        return lambda data: handler(clock(), data)
+
+    def subscribe(self, msg_type, topic: str, callback, depth: int = 50) -> None:
+        """One more (decoded) subscription of the monitor's node, e.g. /diagnostics."""
+        self.node.create_subscription(msg_type, topic, callback, depth)
+
+    def connected(self) -> bool:
+        """Whether the graph is connected (module docstring)."""
+        node = self.node
+        for topic in READ_IN_GRAPH:
+            if node.count_publishers(topic) < 1 or node.count_subscribers(topic) < 1 + (topic in self._subscribed):
+                return False
+        return node.count_publishers(contract.TRUE_JOINT_STATES) >= 1 and (
+            self.commands > 0 or self.mode == "lockstep")
+
+    def problem(self):
+        """A one-line account of the first process that ended, or None while all run."""
+        for c in self.children:
+            if not c.alive():
+                code = c.popen.returncode
+                how = f"was killed by signal {-code}" if code < 0 else f"exited with code {code}"
+                return f"{c.name} {how} during the run: {c.tail(3) or '(no output)'}"
+        return None
+
+    def spin_once(self, timeout_s: float) -> None:
+        self.executor.spin_once(timeout_sec=timeout_s)
+
+    def spin_until(self, cond, timeout_s: float, what: str, step_s: float = 0.05):
+        """Spin until ``cond()``; returns None, or why not (a process ended, the timeout)."""
+        deadline = time.monotonic() + timeout_s
+        while not cond():
+            self.spin_once(step_s)
+            problem = self.problem()
+            if problem:
+                return problem
+            if time.monotonic() > deadline:
+                logs = self.children[0].log_path.parent if self.children and self.children[0].log_path else "-"
+                return f"timed out waiting for {what}; node logs in {logs}"
+        return None
+
+    def spin_for(self, duration_s: float, step_s: float = 0.01) -> float:
+        """Spin for ``duration_s`` of wall time; returns the wall time it took [s]."""
+        t0 = time.monotonic()
+        end = t0 + duration_s
+        while time.monotonic() < end:
+            self.spin_once(step_s)
+        return time.monotonic() - t0
+
+    def wait_connected(self, timeout_s: float = CONNECT_TIMEOUT_S):
+        """:meth:`spin_until` the graph is connected; None or the problem."""
+        return self.spin_until(self.connected, timeout_s, "the graph to connect")
+
+    def enable_drives(self):
+        """Set the plant's ``enabled`` parameter; None, or the plant's reason for refusing."""
+        from rig.runtime.param import ParamClient
+
+        ok, reason = ParamClient(self.node, contract.PLANT_NODE, ENABLE_TIMEOUT_S, self.executor).set("enabled", True)
+        return None if ok else f"the plant refused to enable its drives: {reason}"
