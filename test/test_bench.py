@@ -2,11 +2,12 @@
 
 import numpy as np
 
-from rig.studies import bench
+from rig.cli import bench as bench_cli
 from rig.engines.batch import run_experiment
 from rig.engines.experiment import load_experiment
+from rig.studies import bench
 
-T = 0.0025
+T = load_experiment(bench.DEFAULT_CONFIG).robot["sample_period_s"]
 
 
 def _records(stale_every: int):
@@ -55,4 +56,4 @@ def test_bench_is_a_rig_command():
     from rig.cli import build_parser
 
     args = build_parser().parse_args(["bench", "--quick", "--json"])
-    assert args.quick and args.json and args.func is bench.cmd_bench
+    assert args.quick and args.json and args.func is bench_cli.cmd_bench

@@ -8,19 +8,21 @@ import numpy as np
 import pytest
 import yaml
 
-from rig.studies import calibrate, reproduce
+from rig.base.robots import config_dir
+from rig.cli import calibrate as calibrate_cli
+from rig.cli import reproduce as reproduce_cli
 from rig.engines.batch import run_experiment
 from rig.engines.experiment import load_experiment, load_plant_overrides
+from rig.studies import calibrate, reproduce
 from rig.studies.papers import PACKAGED, load_papers, papers_path
-from rig.base.robots import config_dir
 
 
 def rig(argv, capsys):
     """Run a subcommand through its own register() (as rig.cli does); returns (code, stdout, stderr)."""
     parser = argparse.ArgumentParser(prog="rig")
     sub = parser.add_subparsers(dest="command")
-    reproduce.register(sub)
-    calibrate.register(sub)
+    reproduce_cli.register(sub)
+    calibrate_cli.register(sub)
     args = parser.parse_args(argv)
     code = args.func(args)
     out = capsys.readouterr()
@@ -98,9 +100,18 @@ def test_bad_arguments(capsys):
     assert rig(["reproduce", "--runs", "0"], capsys)[0] == 2
     code, _, err = rig(["reproduce", "--torque-noise", "-1", "--paper", "sanchez"], capsys)
     assert code == 2 and err.count("\n") == 1
-    code, _, err = rig(["reproduce", "--via-graph", "--paper", "sanchez", "--runs", "1", "--quiet"], capsys)
-    if reproduce.runner(True) is None:      # until the lockstep runner exists: a clear one-line error
-        assert code == 2 and "rig.engines.lockstep.run_experiment" in err
+    code, _, err = rig(["reproduce", "--duration", "0", "--paper", "sanchez"], capsys)
+    assert code == 2 and "--duration" in err and err.count("\n") == 1
+
+
+def test_via_graph_rows_equal_the_batch_rows():
+    """--via-graph hands every run to the lockstep graph (ROS processes: run under the flock);
+    the engines agree bit for bit, so the rows are equal, influences and calibration on."""
+    kw = dict(influences=reproduce.DEFAULT_INFLUENCES, calibration="auto", duration_s=0.5, seed=5)
+    graph_rows, kept, _ = reproduce.reproduce(["sanchez"], 1, via_graph=True, **kw)
+    batch_rows, _, _ = reproduce.reproduce(["sanchez"], 1, via_graph=False, **kw)
+    assert all(r.extra.get("engine") == "lockstep-graph" for rs in kept.values() for r in rs)
+    assert json.dumps(graph_rows) == json.dumps(batch_rows)
 
 
 def test_checks_can_fail():

@@ -1,9 +1,10 @@
 """The ``rig`` command: what ros2 launch / param / bag would do on a full ROS install.
 
 Each subcommand lives in its own module, which exposes ``register(subparsers)``
-(adding its parser and ``set_defaults(func=...)``; ``func(args) -> int``). Modules
-keep heavy imports (rclpy, matplotlib) inside their functions so that ``rig --help``
-stays fast. Errors a user can fix end with one line on stderr and exit code 2.
+(adding its parser and ``set_defaults(func=...)``; ``func(args) -> int``): argparse and
+printing only, the work is done by the layers below. Modules keep heavy imports (rclpy,
+matplotlib, numba) inside their functions so that ``rig --help`` stays fast. Errors a
+user can fix end with one line on stderr and exit code 2.
 """
 
 from __future__ import annotations
@@ -12,18 +13,20 @@ import argparse
 import importlib
 import sys
 
+from rig.base.errors import ConfigError
+
 #: Modules that add subcommands, in the order ``rig --help`` lists them.
 COMMAND_MODULES = (
-    "rig.engines.launcher",   # run
-    "rig.runtime.param",      # param get|set
+    "rig.cli.run",            # run
+    "rig.cli.param",          # param get|set
     "rig.bags.recorder",   # record
     "rig.bags.player",     # play
     "rig.cli.bag",    # info, recover
     "rig.analysis.analysis",   # analyze, compare
-    "rig.studies.reproduce",  # reproduce
-    "rig.studies.calibrate",  # calibrate
+    "rig.cli.reproduce",      # reproduce
+    "rig.cli.calibrate",      # calibrate
     "rig.studies.sweep",      # sweep
-    "rig.studies.bench",      # bench
+    "rig.cli.bench",          # bench
 )
 
 
@@ -37,8 +40,6 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
-    from rig.base.errors import ConfigError
-
     args = build_parser().parse_args(argv)
     try:
         code = args.func(args)

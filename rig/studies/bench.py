@@ -27,7 +27,6 @@ Timings are noisy on a shared machine: the load average is part of the report.
 from __future__ import annotations
 
 import functools
-import json
 import os
 import platform
 import subprocess
@@ -38,23 +37,17 @@ from pathlib import Path
 
 import numpy as np
 
+from rig.bags.recorder import wait_recorder_ready
+from rig.base import contract
+from rig.base.processes import pick_domain_id, rss_kb
+from rig.base.timing import window
+from rig.engines.batch import run_experiment
+from rig.engines.experiment import load_experiment, resolve
+from rig.engines.graph import GraphPlan, started_graph
+from rig.engines.monitor import GraphMonitor
+
 DEFAULT_CONFIG = "buap_45_45_90.yaml"
-
-
-def register(sub) -> None:
-    p = sub.add_parser("bench", help="measure loop timing, lockstep and batch speed, against a solve_ivp peer",
-                       description=__doc__.split("\n\n")[0])
-    p.add_argument("--quick", action="store_true", help="short version (15 s realtime, fewer runs; < 90 s)")
-    p.add_argument("--json", action="store_true", help="print the results as one JSON object")
-    p.add_argument("--config", default=DEFAULT_CONFIG, help=f"experiment file (default {DEFAULT_CONFIG})")
-    p.add_argument("--only", nargs="+", choices=("realtime", "lockstep", "batch"),
-                   help="run only these sections")
-    p.add_argument("--realtime-s", type=float, default=None, help="length of the realtime section [s]")
-    p.add_argument("--sweep-runs", type=int, default=None, help="runs actually timed in the sweep section")
-    p.add_argument("--out", type=Path, help="also write the JSON object (with the raw period errors) here")
-    p.add_argument("--plots", type=Path, help="write the period-error distribution plot into this folder")
-    p.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: a free one, as rig run picks)")
-    p.set_defaults(func=cmd_bench)
+SECTIONS = ("realtime", "lockstep", "batch")
 
 
 # -- machine ---------------------------------------------------------------------------------
@@ -94,131 +87,59 @@ def _proc_cpu_ticks(pid: int):
 
 
 def _proc_rss_mb(pid: int):
-    from rig.base.processes import rss_kb
-
     kb = rss_kb(pid)
     return None if kb is None else kb / 1024.0
 
 
 def realtime(config: str, duration_s: float, domain_id: int) -> dict:
     """Section 1 (module docstring). Returns the figures and the raw period errors."""
-    from rig.engines.experiment import load_experiment, resolve
-    from rig.engines.launcher import NODES, run_overrides
-    from rig.base.processes import Child, apply_ros_env, executable, ros_env, start, stop
-    from rig.bags.recorder import start_recorder_process, stop_recorder_process, wait_recorder_ready
-
     cfg_path = resolve(config)
     exp = load_experiment(cfg_path)
     robot, values = exp.robot, exp.controller
     T = robot["sample_period_s"]
-    n_samples = int(round(duration_s / T))
-    tmp = Path(tempfile.mkdtemp(prefix="rig_bench_rt_"))
-    env = ros_env(domain_id)
-    overrides = tmp / "overrides.yaml"
-    overrides.write_text(json.dumps(run_overrides(values, "realtime", n_samples + 1000, 0.0, 2)))
-    children, recorder = [], None
-    try:
-        log = open(tmp / "recorder.log", "wb")
-        rec = start_recorder_process(tmp / "bag", env=env, stdout=log, stderr=log)
-        log.close()
-        recorder = Child("recorder", rec, tmp / "recorder.log")
-        ros_args = ["--ros-args", "--params-file", str(cfg_path), "--params-file", str(overrides)]
-        for node in NODES:
-            children.append(start(node, [executable(node), *ros_args], env, tmp))
-        apply_ros_env(domain_id)
-        data = _realtime_monitor(children, recorder, robot, values, duration_s, wait_recorder_ready)
-    finally:
-        stop(children)
-        if recorder is not None:
-            stop_recorder_process(recorder.popen)
+    with tempfile.TemporaryDirectory(prefix="rig_bench_rt_") as tmp:
+        tmp = Path(tmp)
+        # A sample budget the window never reaches: the plant keeps stepping until stopped.
+        plan = GraphPlan(cfg_path=cfg_path, robot=robot, controller=values,
+                         n_samples=int(round(duration_s / T)) + 1000, mode="realtime", domain_id=domain_id,
+                         log_dir=tmp, bag_dir=tmp / "bag")
+        with started_graph(plan) as graph:
+            data = _realtime_monitor(graph, domain_id, duration_s, T)
     return _realtime_figures(data, robot, values, T)
 
 
-def _realtime_monitor(children, recorder, robot, values, duration_s, wait_recorder_ready) -> dict:
-    import rclpy
-    from rclpy.executors import SingleThreadedExecutor
-    from sensor_msgs.msg import JointState
-    from std_msgs.msg import Float64MultiArray, Int32MultiArray
+def _realtime_monitor(graph, domain_id: int, duration_s: float, T_s: float) -> dict:
+    """Record the graph's messages (raw, with their arrival times) over a window of ``duration_s``."""
+    from diagnostic_msgs.msg import DiagnosticArray
 
-    from rig.base import contract
-    from rig.runtime.param import ParamClient
-
-    period_ns = round(robot["sample_period_s"] * 1e9)
-    rec = {"truth": [], "counts": [], "estimate": [], "command": [], "estimate_stamp": []}
+    rec = {"truth": [], "counts": [], "estimate": [], "command": [], "diagnostics": []}
     on = {"recording": False}
-    clock = time.perf_counter_ns
-    rclpy.init()
-    node = None
-    try:
-        node = rclpy.create_node("rig_bench_monitor")
 
-        # Raw (serialised) messages, timestamped on arrival and decoded after the run, so
-        # that the monitor costs as little CPU as it can on a machine the nodes share.
-        def recorder_of(key):
-            def cb(data):
-                if on["recording"]:
-                    rec[key].append((clock(), data))
-            return cb
+    def keep(key):
+        def handler(arrival_ns, data):
+            if on["recording"]:
+                rec[key].append((arrival_ns, data))
+        return handler
 
-        qos = contract.rig_qos(100)
-        node.create_subscription(JointState, contract.TRUE_JOINT_STATES, recorder_of("truth"), qos, raw=True)
-        node.create_subscription(Int32MultiArray, contract.ENCODER_COUNTS, recorder_of("counts"), qos, raw=True)
-        node.create_subscription(JointState, contract.JOINT_STATES, recorder_of("estimate"), qos, raw=True)
-        node.create_subscription(Float64MultiArray, contract.DEFAULT_COMMAND_TOPIC, recorder_of("command"), qos,
-                                 raw=True)
-        # The nodes' own period meters (rig/base/timing.py), reported on /diagnostics ~1 Hz.
-        from diagnostic_msgs.msg import DiagnosticArray
-
-        rec["diagnostics"] = []
-
-        def on_diag(msg):
-            for s in msg.status:
-                values = {kv.key: kv.value for kv in s.values}
-                if "period_error_hist" in values:
-                    rec["diagnostics"].append((clock(), s.name.split(":")[0], values))
-        node.create_subscription(DiagnosticArray, contract.DIAGNOSTICS, on_diag, 50)
-        try:
-            from rclpy.experimental import EventsExecutor
-            executor = EventsExecutor()
-        except ImportError:  # pragma: no cover
-            executor = SingleThreadedExecutor()
-        executor.add_node(node)
-
-        def connected():
-            return (node.count_publishers(contract.ENCODER_COUNTS) >= 1
-                    and node.count_subscribers(contract.ENCODER_COUNTS) >= 2
-                    and node.count_publishers(contract.JOINT_STATES) >= 1
-                    and node.count_publishers(contract.DEFAULT_COMMAND_TOPIC) >= 1
-                    and node.count_subscribers(contract.DEFAULT_COMMAND_TOPIC) >= 2
-                    and node.count_publishers(contract.TRUE_JOINT_STATES) >= 1)
-
-        deadline = time.monotonic() + 30.0
-        while not connected():
-            executor.spin_once(timeout_sec=0.05)
-            for c in children:
-                if not c.alive():
-                    raise RuntimeError(f"{c.name} exited: {c.tail(3)}")
-            if time.monotonic() > deadline:
-                raise RuntimeError("timed out waiting for the graph to connect")
-        wait_recorder_ready(recorder.popen, received=True, spin=lambda t: executor.spin_once(timeout_sec=t))
-        ok, reason = ParamClient(node, contract.PLANT_NODE, 5.0, executor).set("enabled", True)
-        if not ok:
-            raise RuntimeError(f"the plant refused to enable: {reason}")
-        procs = {c.name: c.popen.pid for c in children}
-        procs["recorder"] = recorder.popen.pid
+    handlers = {contract.TRUE_JOINT_STATES: keep("truth"), contract.ENCODER_COUNTS: keep("counts"),
+                contract.JOINT_STATES: keep("estimate"), contract.DEFAULT_COMMAND_TOPIC: keep("command")}
+    with GraphMonitor(graph.watched, "realtime", domain_id, handlers, depth=100, name="rig_bench_monitor") as mon:
+        mon.subscribe(DiagnosticArray, contract.DIAGNOSTICS, _diagnostics_of(rec["diagnostics"]))
+        problem = mon.wait_connected()
+        if problem:
+            raise RuntimeError(problem)
+        wait_recorder_ready(graph.recorder.popen, received=True, spin=mon.spin_once)
+        problem = mon.enable_drives()
+        if problem:
+            raise RuntimeError(problem)
+        procs = {c.name: c.popen.pid for c in graph.watched}
         procs["bench_monitor"] = os.getpid()
         on["recording"] = True
         ticks0 = {name: _proc_cpu_ticks(pid) for name, pid in procs.items()}
-        rec["window_ns"] = [clock(), None]
-        w0 = time.monotonic()
-        end = w0 + duration_s
-        while time.monotonic() < end:
-            executor.spin_once(timeout_sec=0.01)
-        wall = time.monotonic() - w0
-        rec["window_ns"][1] = clock()
-        end_wait = time.monotonic() + 1.5  # the report that closes the window
-        while time.monotonic() < end_wait:
-            executor.spin_once(timeout_sec=0.05)
+        rec["window_ns"] = [time.perf_counter_ns(), None]
+        wall = mon.spin_for(duration_s)
+        rec["window_ns"][1] = time.perf_counter_ns()
+        mon.spin_for(1.5, 0.05)  # the report that closes the window
         ticks1 = {name: _proc_cpu_ticks(pid) for name, pid in procs.items()}
         on["recording"] = False
         hz = os.sysconf("SC_CLK_TCK")
@@ -226,24 +147,39 @@ def _realtime_monitor(children, recorder, robot, values, duration_s, wait_record
                                      else 100.0 * (ticks1[name] - ticks0[name]) / hz / wall) for name in procs}
         rec["rss_mb"] = {name: _proc_rss_mb(pid) for name, pid in procs.items()}
         rec["wall_s"] = wall
-        from rclpy.serialization import deserialize_message
-
-        truth = []
-        for arrival, data in rec["truth"]:
-            m = deserialize_message(data, JointState)
-            k = round(contract.stamp_to_ns(m.header.stamp) / period_ns)
-            truth.append((arrival, k, tuple(m.position), tuple(m.effort)))
-        rec["truth"] = truth
-        rec["command"] = [(a, tuple(deserialize_message(d, Float64MultiArray).data)) for a, d in rec["command"]]
-        rec["estimate_stamp"] = [contract.stamp_to_ns(deserialize_message(d, JointState).header.stamp)
-                                 for _, d in rec["estimate"]]
-        rec["estimate"] = [a for a, _ in rec["estimate"]]
-        rec["counts"] = [a for a, _ in rec["counts"]]
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.shutdown()
+        _decode(rec, round(T_s * 1e9))
     return rec
+
+
+def _diagnostics_of(reports: list):
+    """A /diagnostics callback keeping (arrival [ns], node, values) of the nodes' period meters
+    (rig/base/timing.py, reported about once a second)."""
+    def on_diagnostics(msg):
+        for status in msg.status:
+            values = {kv.key: kv.value for kv in status.values}
+            if "period_error_hist" in values:
+                reports.append((time.perf_counter_ns(), status.name.split(":")[0], values))
+    return on_diagnostics
+
+
+def _decode(rec: dict, period_ns: int) -> None:
+    """Deserialise the recorded messages in place: truth (arrival, k, q, τ), command values,
+    estimate stamps; counts and estimates keep their arrival times only."""
+    from rclpy.serialization import deserialize_message
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+
+    truth = []
+    for arrival, data in rec["truth"]:
+        m = deserialize_message(data, JointState)
+        k = round(contract.stamp_to_ns(m.header.stamp) / period_ns)
+        truth.append((arrival, k, tuple(m.position), tuple(m.effort)))
+    rec["truth"] = truth
+    rec["command"] = [(a, tuple(deserialize_message(d, Float64MultiArray).data)) for a, d in rec["command"]]
+    rec["estimate_stamp"] = [contract.stamp_to_ns(deserialize_message(d, JointState).header.stamp)
+                             for _, d in rec["estimate"]]
+    rec["estimate"] = [a for a, _ in rec["estimate"]]
+    rec["counts"] = [a for a, _ in rec["counts"]]
 
 
 def _period_stats(arrivals_ns, T_s) -> dict:
@@ -259,8 +195,6 @@ def _period_stats(arrivals_ns, T_s) -> dict:
 
 def _node_side_periods(rec) -> dict:
     """Per node, the window's period statistics from its own meter (two /diagnostics reports)."""
-    from rig.base.timing import window
-
     t0, t1 = rec.get("window_ns") or (None, None)
     out = {}
     for name in sorted({n for _, n, _ in rec.get("diagnostics", [])}):
@@ -359,7 +293,7 @@ def _timed_run(config, duration_s, composed, domain_id) -> float:
     if composed:
         cmd.append("--composed")
     t0 = time.perf_counter()
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300, check=False)
     wall = time.perf_counter() - t0
     if proc.returncode != 0:
         raise RuntimeError(f"rig run failed ({proc.returncode}): {proc.stderr.strip()[-300:]}")
@@ -383,13 +317,11 @@ def lockstep(config, short_s, long_s, domain_id) -> dict:
 
 @functools.lru_cache(maxsize=4)
 def _experiment(config):
-    from rig.engines.experiment import load_experiment
 
     return load_experiment(config)
 
 
 def _sweep_one(args):
-    from rig.engines.batch import run_experiment
 
     config, kv0 = args
     exp = _experiment(config)  # read once per worker, as rig sweep does
@@ -432,7 +364,6 @@ def solve_ivp_peer(config, duration_s: float, friction: dict):
     from robot_sim_node.dynamics import build_model
     from robot_sim_node.encoder import quantize
 
-    from rig.engines.experiment import load_experiment
 
     exp = load_experiment(config)
     robot = exp.robot
@@ -464,8 +395,6 @@ def solve_ivp_peer(config, duration_s: float, friction: dict):
 
 
 def batch(config, quick: bool, runs_timed: int) -> dict:
-    from rig.engines.batch import run_experiment
-    from rig.engines.experiment import load_experiment
 
     single = [run_experiment(config, duration_s=5.0).wall_s for _ in range(2 if quick else 3)]
     out = {"rtf_single": 5.0 / min(single), "single_5s_wall_s": min(single),
@@ -524,88 +453,32 @@ def plot_period_errors(result: dict, folder: Path) -> Path:
     return path
 
 
-def _strip(obj):
-    if isinstance(obj, dict):
-        return {k: _strip(v) for k, v in obj.items() if not k.startswith("_")}
-    return obj
+def run_bench(sections=SECTIONS, quick: bool = False, config: str = DEFAULT_CONFIG, realtime_s=None,
+              sweep_runs=None, domain_id=None, plots=None, say=None) -> dict:
+    """Run the chosen sections (module docstring); returns the report (keys with ``_``: raw data).
 
-
-def cmd_bench(args) -> int:
-    sections = args.only or ["realtime", "lockstep", "batch"]
-    from rig.base.processes import pick_domain_id
-
-    domain_id = args.domain_id if args.domain_id is not None else pick_domain_id()
+    ``realtime_s``, ``sweep_runs``: override the section lengths (default by ``quick``);
+    ``domain_id``: default a free one, as ``rig run`` picks; ``plots``: a folder for the
+    period-error plot; ``say``: a callable told each section as it starts.
+    """
+    say = say or (lambda msg: None)
+    domain_id = domain_id if domain_id is not None else pick_domain_id()
     t0 = time.perf_counter()
-    result = {"command": "rig bench" + (" --quick" if args.quick else ""), "quick": args.quick,
+    result = {"command": "rig bench" + (" --quick" if quick else ""), "quick": quick,
               "machine": machine(), "started_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
-
-    def say(msg):
-        if not args.json:
-            print(msg, flush=True)
-
     if "batch" in sections:
         say("batch engine ...")
-        runs = args.sweep_runs or (200 if args.quick else 1000)
-        result["batch"] = batch(args.config, args.quick, runs)
+        result["batch"] = batch(config, quick, sweep_runs or (200 if quick else 1000))
     if "lockstep" in sections:
         say("lockstep ...")
-        short, long_ = (1.0, 4.0) if args.quick else (1.0, 21.0)
-        result["lockstep"] = lockstep(args.config, short, long_, domain_id)
+        short, long_ = (1.0, 4.0) if quick else (1.0, 21.0)
+        result["lockstep"] = lockstep(config, short, long_, domain_id)
     if "realtime" in sections:
-        duration = args.realtime_s or (15.0 if args.quick else 60.0)
+        duration = realtime_s or (15.0 if quick else 60.0)
         say(f"realtime {duration:.0f} s ...")
-        result["realtime"] = realtime(args.config, duration, domain_id)
+        result["realtime"] = realtime(config, duration, domain_id)
     result["machine"]["load_average_end"] = [round(v, 2) for v in os.getloadavg()]
     result["wall_s"] = time.perf_counter() - t0
-    if args.plots and "realtime" in result:
-        result["plot"] = str(plot_period_errors(result, args.plots))
-    if args.out:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(json.dumps(_strip(result), indent=1, default=float))
-    if args.json:
-        print(json.dumps(_strip(result), default=float))
-    else:
-        print(format_report(_strip(result)))
-    return 0
-
-
-def _f(v, fmt="{:.3g}"):
-    return "—" if v is None else fmt.format(v)
-
-
-def format_report(r: dict) -> str:
-    m = r["machine"]
-    lines = [f"{r['command']} on {m['cores']} cores ({m['cpu_model']}), Python {m['python']}, "
-             f"rclpy {m['rclpy_version']}, load {m['load_average']} → {m.get('load_average_end')}"]
-    if "realtime" in r:
-        rt = r["realtime"]
-        lines.append(f"realtime ({rt['duration_s']:.0f} s): worst p99 period error (in the nodes) "
-                     f"≤ {_f(rt['period_error_p99_us'])} µs, "
-                     f"late periods {rt['late_periods']}, fresh {_f(rt['fresh_fraction'], '{:.2%}')}, "
-                     f"stale {_f(rt['stale_fraction'], '{:.2%}')}, latency p50/p99 "
-                     f"{_f(rt['latency_p50_us'])}/{_f(rt['latency_p99_us'])} µs")
-        for name, s in rt["per_node"].items():
-            ns = rt.get("node_side", {}).get(name, {})
-            lines.append(f"  {name:16s} in the node ({ns.get('beat')}): period error p50/p99 ≤ "
-                         f"{_f(ns.get('period_error_p50_us_at_most'))}/{_f(ns.get('period_error_p99_us_at_most'))} µs, "
-                         f"max {_f(ns.get('period_error_max_us'))} µs, within 250 µs "
-                         f"{_f(ns.get('fraction_within_250_us'), '{:.2%}')}, >2T {ns.get('late_periods')}; "
-                         f"CPU {_f(rt['cpu_percent'].get(name), '{:.1f}')} %, RSS {_f(rt['rss_mb'].get(name), '{:.0f}')} MB")
-            lines.append(f"  {'':16s} on arrival at the monitor: p50/p99/max {_f(s.get('period_error_p50_us'))}/"
-                         f"{_f(s.get('period_error_p99_us'))}/{_f(s.get('period_error_max_us'))} µs, "
-                         f">2T {s.get('late_periods')}")
-        lines.append(f"  recorder CPU {_f(rt['cpu_percent'].get('recorder'), '{:.1f}')} %, "
-                     f"bench monitor CPU {_f(rt['cpu_percent'].get('bench_monitor'), '{:.1f}')} %")
-    if "lockstep" in r:
-        ls = r["lockstep"]
-        lines.append(f"lockstep: {_f(ls['rtf_processes'])}x real time in 3 processes, {_f(ls['rtf_composed'])}x composed")
-    if "batch" in r:
-        b = r["batch"]
-        lines.append(f"batch: one 5 s run {_f(b['rtf_single'])}x real time; sweep of {b['runs_timed']} runs on "
-                     f"{b['workers']} workers {b['wall_s_timed']:.1f} s → 1,000 runs ≈ {b['sweep_1000_wall_s']:.0f} s"
-                     + (" (extrapolated)" if b["extrapolated"] else ""))
-        lines.append(f"  vs solve_ivp ({b['peer_duration_s']} s run): {_f(b['speedup_vs_solve_ivp'])}x faster; "
-                     f"max |q − q_ref| engine {_f(b['max_error_vs_reference_rad'])} rad, "
-                     f"solve_ivp {_f(b['solve_ivp_max_error_vs_reference_rad'])} rad")
-    lines.append(f"bench wall time {r['wall_s']:.0f} s")
-    return "\n".join(lines)
+    if plots and "realtime" in result:
+        result["plot"] = str(plot_period_errors(result, plots))
+    return result

@@ -40,11 +40,18 @@ own substeps.
 
 from __future__ import annotations
 
-import json
 import math
-import sys
 import time
 from pathlib import Path
+
+import numpy as np
+import yaml
+
+from controller_node.gravity import gravity_buap_3dof
+from rig.base.robots import config_dir
+from rig.engines.batch import run_experiment
+from rig.engines.experiment import load_experiment
+from rig.studies.papers import load_papers, terneus_target
 
 T1, T2 = "buap_45_45_90", "buap_135_70_110"
 ROBOT = "buap_3dof"
@@ -55,26 +62,7 @@ READINGS = ("friction", "gravity")
 
 
 def default_output() -> Path:
-    from rig.base.robots import config_dir
-
     return config_dir() / "calibration" / f"{ROBOT}.yaml"
-
-
-def register(subparsers) -> None:
-    p = subparsers.add_parser(
-        "calibrate", help="fit the 3-DOF plant's friction / gravity to paper 003's PD steady errors",
-        description="Fit the plant of buap_3dof to the PD steady-state errors of paper 003 (both targets), "
-                    "compare the friction and gravity-mismatch readings on the HE indices, and write the "
-                    "better one to config/calibration/buap_3dof.yaml.")
-    p.add_argument("--reading", choices=("auto", *READINGS), default="auto",
-                   help="which reading to write (default: the one that reads the HE indices better)")
-    p.add_argument("--target2-weight", type=float, default=0.25, metavar="W",
-                   help="weight of the [135, 70, 110] static rest residuals (default 0.25)")
-    p.add_argument("--out", type=Path, default=None, help="output file (default config/calibration/buap_3dof.yaml)")
-    p.add_argument("--no-write", action="store_true", help="fit and report, write nothing")
-    p.add_argument("--json", action="store_true", help="print the report as JSON")
-    p.add_argument("--max-evals", type=int, default=40, metavar="N", help="plant runs per fit at most (default 40)")
-    p.set_defaults(func=cmd_calibrate)
 
 
 # -- the model of a reading -------------------------------------------------------------
@@ -103,10 +91,7 @@ def static_rest_error(exp, overrides: dict, guess_deg) -> list:
 
     Solved with ``scipy.optimize.fsolve`` from ``guess_deg``; g is the plant's true gravity.
     """
-    import numpy as np
     from scipy.optimize import fsolve
-
-    from controller_node.gravity import gravity_buap_3dof
 
     robot = exp.robot
     qd = np.radians(exp.controller["target_deg"])
@@ -120,7 +105,7 @@ def static_rest_error(exp, overrides: dict, guess_deg) -> list:
         hold = kp * e_deg + gravity_buap_3dof(q, nominal) - gravity_buap_3dof(q, true)
         return hold - fc * np.sign(np.asarray(guess_deg))
 
-    sol, info, ok, _ = fsolve(f, np.asarray(guess_deg, dtype=float), full_output=True)
+    sol, _info, _ok, _ = fsolve(f, np.asarray(guess_deg, dtype=float), full_output=True)
     return [float(v) for v in sol]
 
 
@@ -128,9 +113,6 @@ class Problem:
     """Residuals of one reading, with the runs cached."""
 
     def __init__(self, reading, target2_weight, substeps=1, progress=None):
-        from rig.engines.experiment import load_experiment
-        from rig.studies.papers import load_papers, terneus_target
-
         self.reading = reading
         self.w2 = float(target2_weight)
         self.substeps = substeps
@@ -152,8 +134,6 @@ class Problem:
         return plant_overrides(self.reading, x, self.base_friction)
 
     def simulate(self, x, exp=None, law="pd", substeps=None):
-        from rig.engines.batch import run_experiment
-
         key = (tuple(float(v) for v in x), law, (exp or self.t1).path, substeps or self.substeps)
         if key not in self._cache:
             self.runs += 1
@@ -238,31 +218,24 @@ def report_reading(prob, x, res, elapsed) -> dict:
     }
 
 
-def cmd_calibrate(args) -> int:
+def calibrate(reading: str = "auto", target2_weight: float = 0.25, max_evals: int = 40, out=None,
+              write: bool = True, progress=None) -> dict:
+    """Fit the readings, compare them on the HE indices, write the chosen one; the report.
 
-    if not 0.0 <= args.target2_weight <= 10.0:
-        print("rig: error: --target2-weight must be in [0, 10]", file=sys.stderr)
-        return 2
-    tty = sys.stderr.isatty()
-
-    def progress(reading, runs):
-        if tty:
-            print(f"\rcalibrate: {reading:8s} plant runs {runs:3d}", end="", file=sys.stderr, flush=True)
-
-    readings = READINGS if args.reading == "auto" else (args.reading,)
+    ``reading``: ``auto`` (fit both, keep the one with the smaller validation RMS) or one
+    of :data:`READINGS`; ``out``: the calibration file (default :func:`default_output`);
+    ``progress(reading, plant_runs)`` is called at every plant run.
+    """
     fits = {}
-    for reading in readings:
+    for name in (READINGS if reading == "auto" else (reading,)):
         t0 = time.perf_counter()
-        prob, x, res = fit(reading, args.target2_weight, args.max_evals, progress)
+        prob, x, res = fit(name, target2_weight, max_evals, progress)
         x = [_sig(v) for v in x]  # what gets written is what gets reported
         rep = report_reading(prob, x, res, 0.0)
         rep["validation"] = validate(prob, x)
         rep["seconds"] = round(time.perf_counter() - t0, 1)
-        fits[reading] = (prob, x, rep)
-    if tty:
-        print("\r" + " " * 60 + "\r", end="", file=sys.stderr, flush=True)
-    chosen = min(fits, key=lambda k: fits[k][2]["validation"]["score_rms_pct"]) if args.reading == "auto" \
-        else args.reading
+        fits[name] = (prob, x, rep)
+    chosen = min(fits, key=lambda k: fits[k][2]["validation"]["score_rms_pct"]) if reading == "auto" else reading
     prob, x, rep = fits[chosen]
     # The predictions stored with the calibration, at the experiment's own substeps.
     final = prob.simulate(x, substeps=prob.t1.plant["substeps"])
@@ -271,22 +244,15 @@ def cmd_calibrate(args) -> int:
         "steady_error_deg": [float(v) for v in final.steady_error_deg],
         "l2_0_5_deg": final.l2_0_5_deg, "l2_4_5_deg": final.l2_4_5_deg,
     }
-    report = {"chosen": chosen, "target2_weight": args.target2_weight,
-              "readings": {k: v[2] for k, v in fits.items()}}
-    out = args.out or default_output()
-    if not args.no_write:
+    report = {"chosen": chosen, "target2_weight": target2_weight, "readings": {k: v[2] for k, v in fits.items()}}
+    if write:
+        out = out or default_output()
         write_calibration(out, report)
         report["written"] = str(out)
-    if args.json:
-        print(json.dumps(report, indent=2, default=float))
-    else:
-        print_report(report)
-    return 0
+    return report
 
 
 def write_calibration(path, report) -> None:
-    import yaml
-
     rep = report["readings"][report["chosen"]]
     ov = rep["overrides"]
     doc = {
@@ -334,23 +300,3 @@ def _plain(obj):
     return obj
 
 
-def print_report(report) -> None:
-    def fmt(v, d=3):
-        return "[" + ", ".join(f"{x:.{d}f}" for x in v) + "]"
-
-    for name, rep in report["readings"].items():
-        mark = "  <- chosen" if name == report["chosen"] else ""
-        params = ", ".join(f"{k} = {v:.5g}" for k, v in rep["parameters"].items())
-        print(f"reading {name}{mark}: {params}  ({rep['plant_runs']} plant runs, {rep['seconds']} s)")
-        a = rep["pd_45_45_90"]
-        print(f"  PD [45,45,90]   steady error {fmt(a['emulated_steady_error_deg'])} deg, paper "
-              f"{fmt(a['paper_steady_error_deg'])}, residual {fmt(a['residual_pct'], 1)} %")
-        b = rep["pd_135_70_110_static"]
-        print(f"  PD [135,70,110] static rest  {fmt(b['rest_error_deg'], 2)} deg, paper "
-              f"{fmt(b['paper_steady_error_deg'], 2)}, residual {fmt(b['residual_pct'], 1)} %")
-        v = rep["validation"]
-        cells = ", ".join(f"{law.upper()} {v[law]['l2_0_5_deg']:.2f} ({v[law]['l2_0_5_rel_pct']:+.1f} %)"
-                          for law in ("he1", "he2", "he3", "pd"))
-        print(f"  check, L2 0-5 s on [45,45,90] vs Table VI: {cells}; RMS {v['score_rms_pct']:.1f} %")
-    if "written" in report:
-        print(f"wrote {report['written']}")

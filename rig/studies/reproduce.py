@@ -16,17 +16,20 @@ The plant is the experiment's, with the calibration ``config/calibration/<robot>
 applied when it exists (``--calibration none`` leaves the robot file's plant, ``PATH``
 picks another file). Runs use the batch engine; ``--via-graph`` hands each run to the
 lockstep graph runner (``rig.engines.lockstep.run_experiment``, same signature and Result as
-:func:`rig.engines.batch.run_experiment`) once that exists.
+:func:`rig.engines.batch.run_experiment`). The command line is rig/cli/reproduce.py.
 """
 
 from __future__ import annotations
 
-import json
-import sys
-import time
 from pathlib import Path
 
+import numpy as np
+
+from rig.engines import batch, lockstep
+from rig.engines.batch import Influences
 from rig.engines.calibration import calibration_for
+from rig.engines.experiment import load_experiment
+from rig.studies.papers import load_papers, terneus_target
 
 EXPERIMENTS = {
     "terneus": (("buap_45_45_90", ("he1", "he2", "he3", "pd")),
@@ -36,70 +39,40 @@ EXPERIMENTS = {
 #: What a real rig varies from run to run (see rig.engines.batch): the true start anywhere inside
 #: the zero count, ±2 % friction per joint and run, drive noise 0.2 % of peak torque (1σ).
 DEFAULT_INFLUENCES = {"q0_dither_counts": 1.0, "friction_variation": 0.02, "torque_noise_frac": 0.002}
-#: Module and function that run one experiment over DDS in lockstep (issue 4, item 1).
-GRAPH_RUNNER = ("rig.engines.lockstep", "run_experiment")
 ROW_KEYS = ("paper", "target_deg", "law", "l2_0_5_deg", "l2_4_5_deg", "steady_error_deg",
             "paper_l2_0_5_deg", "paper_l2_4_5_deg", "spread_pct")
 
 
-def register(subparsers) -> None:
-    p = subparsers.add_parser(
-        "reproduce", help="run the papers' experiments and compare with the published figures",
-        description="Run the experiments of paper 003 (terneus: 2 targets x HE1, HE2, HE3, PD) and paper 000 "
-                    "(sanchez: PD vs psi) N times each with seeded stochastic influences, and print the indices "
-                    "side by side with papers.yaml.")
-    p.add_argument("--paper", choices=("terneus", "sanchez", "all"), default="all")
-    p.add_argument("--runs", type=int, default=10, metavar="N", help="runs per experiment (default 10)")
-    p.add_argument("--json", action="store_true", help="print the rows as JSON instead of the table")
-    p.add_argument("--plots", type=Path, metavar="DIR", help="write error/torque plots and L2 bar charts here")
-    p.add_argument("--seed", type=int, default=0, help="seed of run 1 (run i uses seed + i - 1; default 0)")
-    p.add_argument("--calibration", default="auto", metavar="auto|none|PATH",
-                   help="plant calibration to apply (default: config/calibration/<robot>.yaml if present)")
-    p.add_argument("--no-influences", action="store_true", help="deterministic runs (every influence off)")
-    p.add_argument("--dither-counts", type=float, default=None, metavar="A",
-                   help=f"initial-position dither, counts (default {DEFAULT_INFLUENCES['q0_dither_counts']})")
-    p.add_argument("--friction-variation", type=float, default=None, metavar="SIGMA",
-                   help=f"relative friction variation per run (default {DEFAULT_INFLUENCES['friction_variation']})")
-    p.add_argument("--torque-noise", type=float, default=None, metavar="SIGMA",
-                   help="drive torque noise, fraction of peak torque "
-                        f"(default {DEFAULT_INFLUENCES['torque_noise_frac']})")
-    p.add_argument("--duration", type=float, default=5.0, metavar="S", help="length of each run (default 5 s)")
-    p.add_argument("--via-graph", action="store_true", help="run over DDS in lockstep instead of the batch engine")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
-    p.set_defaults(func=cmd_reproduce)
-
-
 # -- pieces ------------------------------------------------------------------------------
 
-def influences_of(args) -> dict:
-    if args.no_influences:
+def influences_of(no_influences: bool = False, q0_dither_counts=None, friction_variation=None,
+               torque_noise_frac=None) -> dict:
+    """The runs' stochastic influences: :data:`DEFAULT_INFLUENCES` with the given ones
+    replaced (None keeps the default); ``{}`` with ``no_influences``.
+
+    Raises
+    ------
+    ValueError
+        When a value is out of range (:meth:`rig.engines.batch.Influences.of`).
+    """
+    if no_influences:
         return {}
     out = dict(DEFAULT_INFLUENCES)
-    for key, value in (("q0_dither_counts", args.dither_counts), ("friction_variation", args.friction_variation),
-                       ("torque_noise_frac", args.torque_noise)):
+    for key, value in (("q0_dither_counts", q0_dither_counts), ("friction_variation", friction_variation),
+                       ("torque_noise_frac", torque_noise_frac)):
         if value is not None:
             out[key] = value
+    Influences.of(out)
     return out
 
 
 def runner(via_graph: bool):
-    """The function that runs one experiment: the batch engine, or the lockstep graph's."""
-    if not via_graph:
-        from rig.engines.batch import run_experiment
-
-        return run_experiment
-    import importlib
-
-    module, name = GRAPH_RUNNER
-    try:
-        return getattr(importlib.import_module(module), name)
-    except (ImportError, AttributeError):
-        return None
+    """The function that runs one experiment: the batch engine's, or the lockstep graph's
+    (same signature, same :class:`rig.engines.batch.Result`)."""
+    return lockstep.run_experiment if via_graph else batch.run_experiment
 
 
 def paper_figures(papers: dict, paper: str, target_deg, law: str) -> dict:
-    from rig.studies.papers import terneus_target
-
     if paper == "terneus":
         entry = terneus_target(papers, target_deg)["results"][law]
         spread = papers["terneus_hyperbolic_family"]["claims"]["run_to_run_spread_pct"].get(law)
@@ -111,8 +84,6 @@ def paper_figures(papers: dict, paper: str, target_deg, law: str) -> dict:
 
 
 def make_row(paper, config, law, results, figures) -> dict:
-    import numpy as np
-
     l2a = np.array([r.l2_0_5_deg for r in results])
     l2b = np.array([r.l2_4_5_deg for r in results])
     steady = np.array([r.steady_error_deg for r in results]).mean(axis=0)
@@ -148,49 +119,13 @@ def _rel(ours, paper):
     return 100.0 * (ours / paper - 1.0)
 
 
-class Progress:
-    """A one-line progress bar on stderr (redrawn in place on a terminal, else a line per row)."""
-
-    def __init__(self, total: int, enabled: bool = True, stream=None):
-        self.total, self.done = total, 0
-        self.stream = stream or sys.stderr
-        self.enabled = enabled
-        self.tty = enabled and self.stream.isatty()
-        self.t0 = time.monotonic()
-
-    def step(self, label: str) -> None:
-        self.done += 1
-        if self.tty:
-            width = 30
-            filled = int(width * self.done / self.total)
-            el = time.monotonic() - self.t0
-            eta = el / self.done * (self.total - self.done)
-            print(f"\r[{'#' * filled}{'.' * (width - filled)}] {self.done:3d}/{self.total} "
-                  f"{el:5.0f} s, ~{eta:4.0f} s left  {label:40.40s}", end="", file=self.stream, flush=True)
-
-    def row(self, label: str) -> None:
-        if self.enabled and not self.tty:
-            print(f"reproduce: {self.done}/{self.total} runs, {time.monotonic() - self.t0:.0f} s: {label}",
-                  file=self.stream, flush=True)
-
-    def close(self) -> None:
-        if self.tty:
-            print("\r" + " " * 110 + "\r", end="", file=self.stream, flush=True)
-
-
 # -- the command ---------------------------------------------------------------------------
 
 def reproduce(papers_chosen, runs, seed=0, influences=None, calibration="auto", duration_s=5.0,
               via_graph=False, progress=None, keep=False):
     """Run the experiments; returns (rows, {(config, law): [Result, ...]} if keep, notes)."""
-    from rig.engines.experiment import load_experiment
-    from rig.studies.papers import load_papers
-
     papers = load_papers()
     run = runner(via_graph)
-    if run is None:
-        raise RuntimeError(f"--via-graph needs {'.'.join(GRAPH_RUNNER)}() (lockstep over DDS, issue 4 item 1), "
-                           "which is not available yet")
     rows, kept, notes = [], {}, []
     for paper in papers_chosen:
         for config, laws in EXPERIMENTS[paper]:
@@ -210,7 +145,7 @@ def reproduce(papers_chosen, runs, seed=0, influences=None, calibration="auto", 
                 row = make_row(paper, config, law, results, figures)
                 rows.append(row)
                 if progress:
-                    progress.row(f"{paper} {_tgt(row['target_deg'])} {law}")
+                    progress.row(f"{paper} {target_label(row['target_deg'])} {law}")
                 if keep:
                     kept[(config, law)] = results
                 else:
@@ -218,85 +153,11 @@ def reproduce(papers_chosen, runs, seed=0, influences=None, calibration="auto", 
     return rows, kept, notes
 
 
-def cmd_reproduce(args) -> int:
-    if args.runs < 1:
-        print("rig: error: --runs must be >= 1", file=sys.stderr)
-        return 2
-    if not args.duration > 0:
-        print("rig: error: --duration must be > 0", file=sys.stderr)
-        return 2
-    try:
-        from rig.engines.batch import Influences
-
-        influences = influences_of(args)
-        Influences.of(influences)
-    except ValueError as exc:
-        print(f"rig: error: {exc}", file=sys.stderr)
-        return 2
-    chosen = ("terneus", "sanchez") if args.paper == "all" else (args.paper,)
-    total = args.runs * sum(len(laws) for p in chosen for _, laws in EXPERIMENTS[p])
-    progress = Progress(total, enabled=not args.quiet)
-    t0 = time.monotonic()
-    try:
-        rows, kept, notes = reproduce(chosen, args.runs, args.seed, influences, args.calibration, args.duration,
-                                      args.via_graph, progress)
-    except RuntimeError as exc:
-        progress.close()
-        print(f"rig: error: {exc}", file=sys.stderr)
-        return 2
-    progress.close()
-    wall = time.monotonic() - t0
-    if args.plots:
-        write_plots(args.plots, rows, kept)
-    if args.json:
-        print(json.dumps(rows, indent=1))
-    else:
-        print_table(rows, notes, args, influences, wall)
-    return 0
-
-
 # -- output --------------------------------------------------------------------------------
 
-def _tgt(v):
+def target_label(v) -> str:
+    """A target as ``[45,45,90]`` [deg]."""
     return "[" + ",".join(f"{x:g}" for x in v) + "]"
-
-
-def _f(v, d=2):
-    return "-" if v is None else f"{v:.{d}f}"
-
-
-def _pct(v):
-    return "-" if v is None else f"{v:+.0f}%"
-
-
-def _vec(v, d=3):
-    return "-" if v is None else "[" + ", ".join(f"{x:.{d}g}" for x in v) + "]"
-
-
-def print_table(rows, notes, args, influences, wall_s) -> None:
-    head = (f"{'paper':8s} {'target [deg]':14s} {'law':4s} | {'L2 0-5 s':>8s} {'paper':>6s} {'diff':>5s} | "
-            f"{'L2 4-5 s':>8s} {'paper':>6s} {'diff':>6s} | {'steady error [deg]':26s} {'paper':26s} | "
-            f"{'spread':>6s} {'paper':>5s}")
-    print(head)
-    print("-" * len(head))
-    for r in rows:
-        print(f"{r['paper']:8s} {_tgt(r['target_deg']):14s} {r['law']:4s} | {_f(r['l2_0_5_deg']):>8s} "
-              f"{_f(r['paper_l2_0_5_deg']):>6s} {_pct(r['l2_0_5_rel_pct']):>5s} | {_f(r['l2_4_5_deg'], 3):>8s} "
-              f"{_f(r['paper_l2_4_5_deg']):>6s} {_pct(r['l2_4_5_rel_pct']):>6s} | "
-              f"{_vec(r['steady_error_deg']):26s} {_vec(r['paper_steady_error_deg']):26s} | "
-              f"{_f(r['spread_pct'], 1) + '%':>6s} {(_f(r['paper_spread_pct'], 1) + '%') if r['paper_spread_pct'] is not None else '-':>5s}")
-    print()
-    for line in improvements(rows):
-        print(line)
-    print()
-    for ok, text in checks(rows):
-        print(f"[{'PASS' if ok else 'FAIL'}] {text}")
-    print()
-    infl = ", ".join(f"{k} = {v:g}" for k, v in influences.items()) if influences else "none (deterministic)"
-    print(f"{args.runs} run(s) per experiment, seeds {args.seed}..{args.seed + args.runs - 1}; influences: {infl}; "
-          f"{'lockstep graph' if args.via_graph else 'batch engine'}, {wall_s:.0f} s")
-    for n in dict.fromkeys(notes):
-        print(n)
 
 
 def _by(rows, paper, target=None):
@@ -327,11 +188,11 @@ def improvements(rows):
                 st = 100 * (1 - b[law]["l2_4_5_deg"] / pd["l2_4_5_deg"])
                 pst = 100 * (1 - b[law]["paper_l2_4_5_deg"] / pd["paper_l2_4_5_deg"])
                 cells.append(f"{law.upper()} {ours:.0f}% (paper {paper:.0f}%), stationary {st:.0f}% (paper {pst:.0f}%)")
-        out.append(f"HE better than PD on {_tgt(t)}: " + "; ".join(cells))
+        out.append(f"HE better than PD on {target_label(t)}: " + "; ".join(cells))
     s = _by(rows, "sanchez")
     if "pd" in s and "psi" in s:
         ours = 100 * (1 - s["psi"]["l2_0_5_deg"] / s["pd"]["l2_0_5_deg"])
-        out.append(f"psi better than PD on the 2-DOF rig {_tgt(s['pd']['target_deg'])}: {ours:.1f}% (paper 21.6%)")
+        out.append(f"psi better than PD on the 2-DOF rig {target_label(s['pd']['target_deg'])}: {ours:.1f}% (paper 21.6%)")
     return out
 
 
@@ -345,21 +206,21 @@ def checks(rows):
         l = {k: b[k]["l2_0_5_deg"] for k in b}
         close = abs(l["he1"] - l["he2"]) / min(l["he1"], l["he2"]) <= 0.05
         ok = close and max(l["he1"], l["he2"]) < l["he3"] < l["pd"]
-        out.append((ok, f"{_tgt(t)}: HE1 ~ HE2 (within 5%) < HE3 < PD in L2 0-5 s: "
+        out.append((ok, f"{target_label(t)}: HE1 ~ HE2 (within 5%) < HE3 < PD in L2 0-5 s: "
                         f"{l['he1']:.2f}, {l['he2']:.2f}, {l['he3']:.2f}, {l['pd']:.2f}"))
         st = {k: 100 * (1 - b[k]["l2_4_5_deg"] / b["pd"]["l2_4_5_deg"]) for k in ("he1", "he2", "he3")}
         out.append((all(v >= 90 for v in st.values()),
-                    f"{_tgt(t)}: stationary (4-5 s) HE at least 90% better than PD: "
+                    f"{target_label(t)}: stationary (4-5 s) HE at least 90% better than PD: "
                     + ", ".join(f"{k.upper()} {v:.0f}%" for k, v in st.items())))
         if t == [45.0, 45.0, 90.0]:
             rel = {k: b[k]["l2_0_5_rel_pct"] for k in ("he1", "he2", "he3")}
             out.append((all(abs(v) <= 15 for v in rel.values()),
-                        f"{_tgt(t)}: every HE L2 0-5 s within 15% of the paper: "
+                        f"{target_label(t)}: every HE L2 0-5 s within 15% of the paper: "
                         + ", ".join(f"{k.upper()} {v:+.1f}%" for k, v in rel.items())))
             pd = b["pd"]
             rel = [100 * (o / p - 1) for o, p in zip(pd["steady_error_deg"], pd["paper_steady_error_deg"])]
             out.append((all(abs(v) <= 10 for v in rel),
-                        f"{_tgt(t)}: PD steady errors within 10% of the paper: "
+                        f"{target_label(t)}: PD steady errors within 10% of the paper: "
                         + ", ".join(f"{v:+.1f}%" for v in rel)))
     s = _by(rows, "sanchez")
     if "pd" in s and "psi" in s:
@@ -373,7 +234,6 @@ def write_plots(directory, rows, kept) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    import numpy as np
 
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
@@ -403,7 +263,7 @@ def write_plots(directory, rows, kept) -> None:
         ax.bar(x + 0.2, [r["paper_l2_0_5_deg"] or 0.0 for r in rs], 0.4, label="paper")
         ax.set_xticks(x, [r["law"].upper() for r in rs])
         ax.set_ylabel("L2 0-5 s [deg]")
-        ax.set_title(f"{paper} {_tgt(target)}")
+        ax.set_title(f"{paper} {target_label(target)}")
         ax.legend()
         fig.tight_layout()
         fig.savefig(directory / f"{paper}_{'_'.join(f'{v:g}' for v in target)}_l2.png", dpi=110)
