@@ -26,7 +26,7 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from rig import contract  # noqa: E402
+from rig.base import contract  # noqa: E402
 from rig.base.processes import apply_ros_env, pick_domain_id, rss_kb  # noqa: E402
 
 NAMES = ("robot_sim_node", "encoder_node", "controller_node")

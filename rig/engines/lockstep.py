@@ -76,7 +76,8 @@ def run_experiment(config, law=None, target_deg=None, duration_s: float = 5.0, s
 
 
 def _gains(values):
-    from controller_node.laws import GAIN_KEYS  # numba: compiled on first use, not at `rig --help`
+    # Imported here: controller_node.laws loads the numba kernel, which `rig --help` must not.
+    from controller_node.laws import GAIN_KEYS
 
     group, keys = GAIN_KEYS[values["law"]]
     return {k: list(values[f"{group}.{k}"]) for k in keys}

@@ -213,25 +213,22 @@ def _node_side_periods(rec) -> dict:
     return out
 
 
-def _realtime_figures(rec, robot, values, T) -> dict:
+def _replay(truth, robot, values, T):
+    """The command computed from each sample, replaying the truth through the same cores.
+
+    ``truth``: (arrival [ns], k, q [rad], applied τ [N·m]) per received truth message.
+    Returns (command of k, arrival of k [ns], applied torque of k), dicts keyed by sample k.
+    """
     from controller_node.settings import regulator
     from encoder_node.estimator import BackwardDifference
     from robot_sim_node.encoder import quantize
 
-    nodes = {"robot_sim_node": _period_stats(rec["counts"], T),
-             "encoder_node": _period_stats(rec["estimate"], T),
-             "controller_node": _period_stats(rec["command"] and [a for a, _ in rec["command"]], T)}
-    # The estimator stamps its estimate with its own clock: its period error as the node saw it.
-    stamp_stats = _period_stats(rec["estimate_stamp"], T)
-    node_side = _node_side_periods(rec)
-    # Replay the truth through the same cores: the command computed from each sample.
     cpr = robot["counts_per_rev"]
     est = BackwardDifference(cpr, T)
     reg = regulator(values, robot)
-    truth = sorted(rec["truth"], key=lambda r: (r[1], r[0]))
     cmd_of, arrival_of, effort_of = {}, {}, {}
     last_k = None
-    for arrival, k, q, effort in truth:
+    for arrival, k, q, effort in sorted(truth, key=lambda r: (r[1], r[0])):
         if k in arrival_of:
             continue  # a braked/repeated sample
         if last_k is not None and k != last_k + 1:
@@ -241,6 +238,17 @@ def _realtime_figures(rec, robot, values, T) -> dict:
         cmd_of[k] = tuple(tau.tolist())
         arrival_of[k], effort_of[k] = arrival, effort
         last_k = k
+    return cmd_of, arrival_of, effort_of
+
+
+def _freshness(rec, robot, values, T):
+    """Sample-to-command latencies [µs] and the fresh, stale and unmatched plant ticks.
+
+    A tick k is fresh when the torque applied over [k−1, k) is the command computed from
+    sample k−1, stale when it is that of an older sample (up to 40 back), else unmatched.
+    Returns (latencies, fresh, stale, unmatched, the samples k seen).
+    """
+    cmd_of, arrival_of, effort_of = _replay(rec["truth"], robot, values, T)
     first_arrival = {}
     for arrival, data in rec["command"]:
         first_arrival.setdefault(data, arrival)
@@ -258,6 +266,18 @@ def _realtime_figures(rec, robot, values, T) -> dict:
             stale += 1
         else:
             unmatched += 1
+    return latency, fresh, stale, unmatched, ks
+
+
+def _realtime_figures(rec, robot, values, T) -> dict:
+    """The realtime section's figures from the monitor's records (module docstring, 1.)."""
+    nodes = {"robot_sim_node": _period_stats(rec["counts"], T),
+             "encoder_node": _period_stats(rec["estimate"], T),
+             "controller_node": _period_stats(rec["command"] and [a for a, _ in rec["command"]], T)}
+    # The estimator stamps its estimate with its own clock: its period error as the node saw it.
+    stamp_stats = _period_stats(rec["estimate_stamp"], T)
+    node_side = _node_side_periods(rec)
+    latency, fresh, stale, unmatched, ks = _freshness(rec, robot, values, T)
     ticks = fresh + stale + unmatched
     arrival_worst = max((s.get("period_error_p99_us") or 0.0) for s in nodes.values())
     inside = [s.get("period_error_p99_us_at_most") for s in node_side.values()]
