@@ -12,6 +12,7 @@ import pytest
 from sensor_msgs.msg import JointState
 
 from rig.base import contract
+from rig.base.robots import config_dir
 
 @pytest.fixture(autouse=True)
 def _no_stale_shm():
@@ -102,3 +103,54 @@ def test_two_concurrent_rig_runs_pick_their_own_domains_and_do_not_cross_talk(tm
     for s, t in zip(results, targets):
         assert s["target_deg"] == t
         assert all(abs(e) < 1.5 for e in s["final_error_deg"]), s
+
+
+# -- the run's settings, resolved before anything starts -----------------------------------------
+
+def test_settings_are_checked_before_anything_starts(tmp_path):
+    from rig.base.errors import ConfigError
+    from rig.engines.launcher import RunSettings, resolve_run
+
+    with pytest.raises(ConfigError, match="--duration"):
+        RunSettings(duration_s=float("nan"))
+    with pytest.raises(ConfigError, match="--mode"):
+        RunSettings(mode="fast")
+    full = tmp_path / "bag"
+    full.mkdir()
+    (full / "x").write_text("")
+    with pytest.raises(ConfigError, match="not empty"):
+        resolve_run(RunSettings(mode="batch", bag=full))
+    other = tmp_path / "other.yaml"  # a calibration of the 3-DOF robot given to the 2-DOF one
+    other.write_text((config_dir() / "calibration" / "buap_3dof.yaml").read_text())
+    with pytest.raises(ConfigError, match="not a calibration of sanchez_2dof"):
+        resolve_run(RunSettings(config="sanchez_2dof", mode="batch", record=False, calibration=str(other)))
+
+
+def test_cli_options_become_the_settings():
+    from rig.cli import build_parser
+    from rig.cli.run import settings_of
+    from rig.engines.launcher import resolve_run
+
+    args = build_parser().parse_args(["run", "--mode", "lockstep", "--target", "10", "20", "30", "--no-record",
+                                      "--duration", "1.5", "--calibration", "auto", "--domain-id", "7"])
+    s = settings_of(args)
+    assert (s.mode, s.target_deg, s.record, s.duration_s, s.calibration, s.domain_id) == (
+        "lockstep", (10.0, 20.0, 30.0), False, 1.5, "auto", 7)
+    run = resolve_run(s)
+    assert run.experiment.controller["target_deg"] == [10.0, 20.0, 30.0] and run.plant_overrides is not None
+    assert run.n_samples == round(1.5 / run.experiment.robot["sample_period_s"]) and not run.domain_id_picked
+
+
+def test_calibrated_lockstep_run_removes_its_robot_file(domain_id, tmp_path):
+    """The calibrated copy of the robot file lives only as long as the run (ROS processes: under the flock)."""
+    import tempfile
+
+    before = set(Path(tempfile.gettempdir()).glob("rig_calibration_*"))
+    out = subprocess.run([sys.executable, "-m", "rig.cli", "run", "--json", "--duration", "0.25", "--no-record",
+                          "--mode", "lockstep", "--calibration", "auto", "--domain-id", str(domain_id),
+                          "--log-dir", str(tmp_path / "logs")], capture_output=True, text=True, timeout=100)
+    assert out.returncode == 0, out.stderr[-2000:]
+    overrides = json.loads((tmp_path / "logs" / "overrides.yaml").read_text())
+    robot_file = Path(overrides[contract.PLANT_NODE]["ros__parameters"]["robot"])
+    assert robot_file.name == "buap_3dof_override.yaml" and not robot_file.exists()
+    assert set(Path(tempfile.gettempdir()).glob("rig_calibration_*")) <= before

@@ -169,15 +169,16 @@ class TruthFollower:
     """Follows the truth topic of a run: samples seen, peak |τ| [N·m] (shape (n,)), the last q [rad]."""
 
     def __init__(self, robot: dict, n_samples: int):
+        from rclpy.serialization import deserialize_message
+        from sensor_msgs.msg import JointState
+
+        self._decode = lambda data: deserialize_message(data, JointState)
         self.period_ns = round(robot["sample_period_s"] * 1e9)
         self.n_samples = n_samples
         self.count, self.peak_nm, self.last_q_rad = 0, np.zeros(robot["n"]), None
 
     def __call__(self, arrival_ns: int, data: bytes) -> None:
-        from rclpy.serialization import deserialize_message
-        from sensor_msgs.msg import JointState
-
-        msg = deserialize_message(data, JointState)
+        msg = self._decode(data)
         k = round(contract.stamp_to_ns(msg.header.stamp) / self.period_ns)
         if k < 1 or self.last_q_rad is not None:
             return

@@ -19,6 +19,8 @@ from typing import Self
 
 from rig.base import contract
 from rig.base.processes import apply_ros_env
+from rig.runtime.param import ParamClient
+from rig.runtime.ros_main import make_executor
 
 #: Time the graph has to connect [s].
 CONNECT_TIMEOUT_S = 30.0
@@ -72,8 +74,6 @@ class GraphMonitor:
 
     def __enter__(self) -> Self:
         import rclpy
-
-        from rig.runtime.ros_main import make_executor
 
         apply_ros_env(self.domain_id)
         rclpy.init()
@@ -164,7 +164,5 @@ class GraphMonitor:
 
     def enable_drives(self):
         """Set the plant's ``enabled`` parameter; None, or the plant's reason for refusing."""
-        from rig.runtime.param import ParamClient
-
         ok, reason = ParamClient(self.node, contract.PLANT_NODE, ENABLE_TIMEOUT_S, self.executor).set("enabled", True)
         return None if ok else f"the plant refused to enable its drives: {reason}"
