@@ -14,6 +14,7 @@ from sensor_msgs.msg import JointState
 from rig.base import contract
 from rig.base.robots import config_dir
 
+
 @pytest.fixture(autouse=True)
 def _no_stale_shm():
     """The tests here SIGKILL nodes: remove the shared-memory files they leave."""
@@ -148,7 +149,7 @@ def test_calibrated_lockstep_run_removes_its_robot_file(domain_id, tmp_path):
     before = set(Path(tempfile.gettempdir()).glob("rig_calibration_*"))
     out = subprocess.run([sys.executable, "-m", "rig.cli", "run", "--json", "--duration", "0.25", "--no-record",
                           "--mode", "lockstep", "--calibration", "auto", "--domain-id", str(domain_id),
-                          "--log-dir", str(tmp_path / "logs")], capture_output=True, text=True, timeout=100)
+                          "--log-dir", str(tmp_path / "logs")], capture_output=True, text=True, timeout=100, check=False)
     assert out.returncode == 0, out.stderr[-2000:]
     overrides = json.loads((tmp_path / "logs" / "overrides.yaml").read_text())
     robot_file = Path(overrides[contract.PLANT_NODE]["ros__parameters"]["robot"])
