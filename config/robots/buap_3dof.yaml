@@ -1,7 +1,7 @@
-# The 3-DOF direct-drive arm of BUAP (paper 003; ../shared/MODEL.md §1).
+# The 3-DOF direct-drive arm of BUAP (paper 003; docs/model.md §1).
 # One place for the rig's facts: joint names, actuator limits, encoders, the
 # nominal model the controller compensates, and the plant's physical parameters.
-# Lines marked ASSUMED are not in the papers (MODEL.md explains each guess).
+# Lines marked ASSUMED are not in the papers (docs/model.md §1.7–1.8 and §4 explain each guess).
 name: buap_3dof
 model: buap_3dof                 # dynamics class in robot_sim_node/dynamics.py
 sample_period_s: 0.0025          # Table I / Section V: 400 Hz
@@ -14,7 +14,7 @@ joints:
 # Gravity the controller compensates (the paper's printed g(q)):
 # g = [0, c[0] sin q2 + c[1] sin(q2+q3), c[1] sin(q2+q3)]  [N m]
 nominal_gravity_nm: [1.02, 0.20]
-physical:                        # ASSUMED nominal set (MODEL.md §1, "Nominal parameters")
+physical:                        # ASSUMED nominal set (docs/model.md §1.7, "Nominal parameters")
   g0_m_per_s2: 9.81
   l2_m: 0.5
   l3_m: 0.5
@@ -24,7 +24,7 @@ physical:                        # ASSUMED nominal set (MODEL.md §1, "Nominal p
   I1_kgm2: 0.15
   I2_kgm2: [1.423274, 1.473274, 0.03]     # x, y (pitch axis), z (along the link), about the CoM
   I3_kgm2: [0.095916, 0.098916, 0.002]
-friction:                        # ASSUMED: MODEL.md §1 calibration (a later issue refines it)
+friction:                        # ASSUMED: docs/model.md §1.8 calibration (a later issue refines it)
   viscous_nms_per_rad: [6.84, 15.53, 0.81]
   coulomb_nm: [0.244, 11.54, 1.369]
   static_nm: [0.244, 11.54, 1.369]

@@ -1,4 +1,4 @@
-# The 2-DOF robot of paper 000 (../shared/MODEL.md §3), parameters of its eq. (28).
+# The 2-DOF robot of paper 000 (docs/model.md §3), parameters of its eq. (28).
 name: sanchez_2dof
 model: sanchez_2dof
 sample_period_s: 0.0025          # ASSUMED: the paper gives none; the 3-DOF rig's beat
