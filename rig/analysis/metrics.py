@@ -26,8 +26,9 @@ Indices
 -------
 - L²[q̃] = sqrt( mean of ‖q̃‖² over [t0, t1) )  (paper 003 eq. (18), paper 000) [deg];
 - steady error: the mean of q̃ over the last 0.1 s of the run, per joint [deg];
-- settling time, overshoot, peak torque, saturated fraction, sample-period statistics,
-  the velocity error statistics and the Table VI improvement, as their functions state.
+- settling time, overshoot, peak torque, saturated fraction (of the applied torque; of the
+  raw command), sample-period statistics, the velocity error statistics, the Table VI
+  improvement and the relative difference, as their functions state.
 """
 
 from __future__ import annotations
@@ -206,6 +207,12 @@ def improvement_pct(value, baseline):
     return None if not baseline else 100.0 * (baseline - value) / baseline
 
 
+def relative_pct(value, reference):
+    """How far ``value`` lies from ``reference``: 100 (value / reference − 1) [%]; None without a reference
+    (None or 0), e.g. an emulated index against the paper's."""
+    return None if not reference else 100.0 * (value / reference - 1.0)
+
+
 # --------------------------------------------------------------------------------------
 # The step response and the torques
 # --------------------------------------------------------------------------------------
@@ -266,6 +273,18 @@ def saturation_fraction(tau_nm, limit_nm) -> np.ndarray:
     tau = np.asarray(tau_nm, dtype=float)
     limits = np.asarray(limit_nm, dtype=float)
     return np.where(np.isfinite(tau), np.abs(tau) >= limits * (1 - SATURATION_TOL), False).mean(axis=0)
+
+
+def raw_limit_fraction(tau_raw_nm, limit_nm) -> np.ndarray:
+    """The fraction of samples (N, n) whose raw command reaches the limit, |τ_raw| ≥ limit
+    (no tolerance; NaN counts as not reaching it), per joint, shape (n,).
+
+    Not :func:`saturation_fraction`: that one reads the saturated (applied) torque, which
+    sits at the limit to float noise, hence its tolerance; this one reads the command
+    before saturation (``rig sweep``'s ``sat_frac``).
+    """
+    tau = np.asarray(tau_raw_nm, dtype=float)
+    return (np.abs(tau) >= np.asarray(limit_nm, dtype=float)).mean(axis=0)
 
 
 # --------------------------------------------------------------------------------------

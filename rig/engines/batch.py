@@ -193,7 +193,7 @@ class Result:
             "duration_s": self.duration_s, "period_s": self.period_s, "substeps": self.substeps,
             "seed": self.seed, "influences": self.influences,
             "final_error_deg": [float(v) for v in self.target_deg - np.degrees(self.q_final)],
-            "peak_tau_nm": [float(v) for v in np.abs(self.tau_applied).max(axis=0)],
+            "peak_tau_nm": [float(v) for v in metrics.peak_torque_nm(self.tau_applied)],
         }
         out.update(self.indices())
         return out

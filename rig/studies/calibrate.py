@@ -47,6 +47,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from rig.analysis.metrics import relative_pct
 from rig.base.gravity import Gravity
 from rig.base.robots import config_dir
 from rig.engines.batch import run_experiment
@@ -194,7 +195,7 @@ def validate(prob, x, substeps=None) -> dict:
         r = prob.simulate(x, law=law, substeps=substeps)
         out[law] = {
             "l2_0_5_deg": r.l2_0_5_deg, "paper_l2_0_5_deg": res[law]["l2_0_5_deg"],
-            "l2_0_5_rel_pct": 100.0 * (r.l2_0_5_deg / res[law]["l2_0_5_deg"] - 1.0),
+            "l2_0_5_rel_pct": relative_pct(r.l2_0_5_deg, res[law]["l2_0_5_deg"]),
             "steady_error_deg": [float(v) for v in r.steady_error_deg],
             "paper_steady_error_deg": list(res[law]["steady_error_deg"]),
         }

@@ -25,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
+from rig.analysis.metrics import improvement_pct, relative_pct
 from rig.engines import batch, lockstep
 from rig.engines.batch import Influences
 from rig.engines.calibration import calibration_for
@@ -98,8 +99,8 @@ def make_row(paper, config, law, results, figures) -> dict:
     row.update({
         "paper_steady_error_deg": figures["paper_steady_error_deg"],
         "paper_spread_pct": figures["paper_spread_pct"],
-        "l2_0_5_rel_pct": _rel(row["l2_0_5_deg"], row["paper_l2_0_5_deg"]),
-        "l2_4_5_rel_pct": _rel(row["l2_4_5_deg"], row["paper_l2_4_5_deg"]),
+        "l2_0_5_rel_pct": relative_pct(row["l2_0_5_deg"], row["paper_l2_0_5_deg"]),
+        "l2_4_5_rel_pct": relative_pct(row["l2_4_5_deg"], row["paper_l2_4_5_deg"]),
         "runs": len(results), "config": config,
     })
     return row
@@ -111,12 +112,6 @@ def _short(path) -> str:
         return str(Path(path).resolve().relative_to(Path.cwd()))
     except ValueError:
         return str(path)
-
-
-def _rel(ours, paper):
-    if paper is None or paper == 0:
-        return None
-    return 100.0 * (ours / paper - 1.0)
 
 
 # -- the command ---------------------------------------------------------------------------
@@ -183,15 +178,15 @@ def improvements(rows):
         cells = []
         for law in ("he1", "he2", "he3"):
             if law in b:
-                ours = 100 * (1 - b[law]["l2_0_5_deg"] / pd["l2_0_5_deg"])
-                paper = 100 * (1 - b[law]["paper_l2_0_5_deg"] / pd["paper_l2_0_5_deg"])
-                st = 100 * (1 - b[law]["l2_4_5_deg"] / pd["l2_4_5_deg"])
-                pst = 100 * (1 - b[law]["paper_l2_4_5_deg"] / pd["paper_l2_4_5_deg"])
+                ours = improvement_pct(b[law]["l2_0_5_deg"], pd["l2_0_5_deg"])
+                paper = improvement_pct(b[law]["paper_l2_0_5_deg"], pd["paper_l2_0_5_deg"])
+                st = improvement_pct(b[law]["l2_4_5_deg"], pd["l2_4_5_deg"])
+                pst = improvement_pct(b[law]["paper_l2_4_5_deg"], pd["paper_l2_4_5_deg"])
                 cells.append(f"{law.upper()} {ours:.0f}% (paper {paper:.0f}%), stationary {st:.0f}% (paper {pst:.0f}%)")
         out.append(f"HE better than PD on {target_label(t)}: " + "; ".join(cells))
     s = _by(rows, "sanchez")
     if "pd" in s and "psi" in s:
-        ours = 100 * (1 - s["psi"]["l2_0_5_deg"] / s["pd"]["l2_0_5_deg"])
+        ours = improvement_pct(s["psi"]["l2_0_5_deg"], s["pd"]["l2_0_5_deg"])
         out.append(f"psi better than PD on the 2-DOF rig {target_label(s['pd']['target_deg'])}: {ours:.1f}% (paper 21.6%)")
     return out
 
@@ -208,7 +203,7 @@ def checks(rows):
         ok = close and max(l["he1"], l["he2"]) < l["he3"] < l["pd"]
         out.append((ok, f"{target_label(t)}: HE1 ~ HE2 (within 5%) < HE3 < PD in L2 0-5 s: "
                         f"{l['he1']:.2f}, {l['he2']:.2f}, {l['he3']:.2f}, {l['pd']:.2f}"))
-        st = {k: 100 * (1 - b[k]["l2_4_5_deg"] / b["pd"]["l2_4_5_deg"]) for k in ("he1", "he2", "he3")}
+        st = {k: improvement_pct(b[k]["l2_4_5_deg"], b["pd"]["l2_4_5_deg"]) for k in ("he1", "he2", "he3")}
         out.append((all(v >= 90 for v in st.values()),
                     f"{target_label(t)}: stationary (4-5 s) HE at least 90% better than PD: "
                     + ", ".join(f"{k.upper()} {v:.0f}%" for k, v in st.items())))
@@ -218,13 +213,13 @@ def checks(rows):
                         f"{target_label(t)}: every HE L2 0-5 s within 15% of the paper: "
                         + ", ".join(f"{k.upper()} {v:+.1f}%" for k, v in rel.items())))
             pd = b["pd"]
-            rel = [100 * (o / p - 1) for o, p in zip(pd["steady_error_deg"], pd["paper_steady_error_deg"])]
+            rel = [relative_pct(o, p) for o, p in zip(pd["steady_error_deg"], pd["paper_steady_error_deg"])]
             out.append((all(abs(v) <= 10 for v in rel),
                         f"{target_label(t)}: PD steady errors within 10% of the paper: "
                         + ", ".join(f"{v:+.1f}%" for v in rel)))
     s = _by(rows, "sanchez")
     if "pd" in s and "psi" in s:
-        imp = 100 * (1 - s["psi"]["l2_0_5_deg"] / s["pd"]["l2_0_5_deg"])
+        imp = improvement_pct(s["psi"]["l2_0_5_deg"], s["pd"]["l2_0_5_deg"])
         out.append((15 <= imp <= 30, f"2-DOF: psi better than PD by 15-30% (paper 21.6%): {imp:.1f}%"))
     return out
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import sys
 
+from rig.analysis.metrics import relative_pct
 from rig.studies.sweep.execute import Outcome
 from rig.studies.sweep.pareto import best, dominates, point_stats
 from rig.studies.sweep.spec import Spec
@@ -41,7 +42,7 @@ def _group(label, g, stats, spec: Spec, file) -> None:
         base = next((b for b in g["baseline"] if b["law"] == s["law"]), None)
         rel = ""
         if base and base[obj]:
-            rel = f"  ({100 * (s[obj] / base[obj] - 1):+.1f}% vs baseline {s['law']})"
+            rel = f"  ({relative_pct(s[obj], base[obj]):+.1f}% vs baseline {s['law']})"
         mark = "*" if base and dominates(s, base) else " "
         print(f"  {i:2d}.{mark}{s['law']:4s}  {_indices(s)}  point {s['point']}: {_fmt_values(s['values'])}{rel}",
               file=file)

@@ -16,6 +16,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from rig.analysis import metrics
 from rig.engines.batch import run_experiment
 
 #: The indices a run measures: the columns a spec may rank by and plot.
@@ -64,8 +65,9 @@ def measure(result, robot) -> dict:
     -------
     dict
         ``status``, ``message``, the :data:`INDEX_COLUMNS` [deg] and, per joint j,
-        ``steady_error_deg[j]``, ``peak_tau_nm[j]`` = max |τ_applied,j|, ``sat_frac[j]`` =
-        the fraction of samples with |τ_raw,j| ≥ τ_max,j.
+        ``steady_error_deg[j]``, ``peak_tau_nm[j]`` = max |τ_applied,j|
+        (:func:`rig.analysis.metrics.peak_torque_nm`), ``sat_frac[j]`` = the fraction of samples
+        with |τ_raw,j| ≥ τ_max,j (:func:`rig.analysis.metrics.raw_limit_fraction`).
     """
     n = len(robot["joint_names"])
     arrays = (result.q, result.qd, result.tau_applied, result.q_final, result.qd_final)
@@ -83,9 +85,8 @@ def measure(result, robot) -> dict:
                            f"t = {k * result.period_s:.3f} s (reached {far:.1f} deg)")
     idx = result.indices()
     out.update({c: idx[c] for c in INDEX_COLUMNS})
-    limit = np.asarray(robot["torque_limit_nm"], dtype=float)
-    per_joint = (idx["steady_error_deg"], np.abs(result.tau_applied).max(axis=0),
-                 (np.abs(result.tau_raw) >= limit[None, :]).mean(axis=0))
+    per_joint = (idx["steady_error_deg"], metrics.peak_torque_nm(result.tau_applied),
+                 metrics.raw_limit_fraction(result.tau_raw, robot["torque_limit_nm"]))
     for j in range(n):
         for name, values in zip(JOINT_COLUMNS, per_joint, strict=True):
             out[f"{name}[{j}]"] = float(values[j])
