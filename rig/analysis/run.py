@@ -6,8 +6,7 @@ of ``ros2 bag record -s mcap`` or of rosbags' Writer — found by name and type:
 - ``/sim/joint_states`` (sensor_msgs/JointState): true q, q̇ and the applied torque
   (effort). **Required.**
 - a controller's ``…/status`` (std_msgs/String, JSON ``{law, target_deg, gains}``): the
-  target q_d and the law in force, and every change of them. **Required** (or, failing
-  it, a controller's ``…/reference`` JointState, q_d in rad; the law is then unknown).
+  target q_d and the law in force, and every change of them. **Required**.
 - ``/joint_states`` (the estimate): for the estimated-vs-true velocity error (optional).
 - every topic's message count, and the log times of the main topics.
 
@@ -105,33 +104,30 @@ def _controller_topics(bag, suffix: str) -> list[str]:
             if t.endswith(tail) and t.count("/") >= 2 and bag.topics[t].count > 0]
 
 
-def _named_controller(bag, controller: str) -> tuple[str, str]:
+def _named_controller(bag, controller: str) -> str:
     node = controller if controller.startswith("/") else "/" + controller
-    for kind, suffix in (("status", contract.CONTROLLER_STATUS), ("reference", contract.CONTROLLER_REFERENCE)):
-        topic = node.rstrip("/") + "/" + suffix.removeprefix("~/")
-        if topic in bag.topics and bag.topics[topic].count:
-            return kind, topic
+    topic = node.rstrip("/") + "/" + contract.CONTROLLER_STATUS.removeprefix("~/")
+    if topic in bag.topics and bag.topics[topic].count:
+        return topic
     raise AnalysisError(f"{bag.path}: no messages on {node}/status (std_msgs/msg/String): "
                         f"the target q_d of controller {node} is needed for L²")
 
 
-def choose_controller(bag, controller: str | None) -> tuple[str, str]:
-    """(kind, topic): the status (or, failing it, reference) topic of the controller to analyse.
+def choose_controller(bag, controller: str | None) -> str:
+    """The status topic of the controller to analyse.
 
     Named (``controller``), else the default controller's, else the only one; several
     controllers and no name is an :class:`AnalysisError`.
     """
     if controller:
         return _named_controller(bag, controller)
-    for kind, suffix in (("status", contract.CONTROLLER_STATUS), ("reference", contract.CONTROLLER_REFERENCE)):
-        found = _controller_topics(bag, suffix)
-        if not found:
-            continue
-        default = contract.controller_topic(suffix)
-        if default in found:
-            return kind, default
-        if len(found) == 1:
-            return kind, found[0]
+    found = _controller_topics(bag, contract.CONTROLLER_STATUS)
+    default = contract.controller_topic(contract.CONTROLLER_STATUS)
+    if default in found:
+        return default
+    if len(found) == 1:
+        return found[0]
+    if found:
         raise AnalysisError(f"{bag.path}: several controllers ({', '.join(found)}); choose one with --controller")
     raise AnalysisError(f"{bag.path}: no messages on {contract.controller_topic(contract.CONTROLLER_STATUS)} "
                         f"(std_msgs/msg/String, the controller status): the target q_d is needed for L²")
@@ -164,8 +160,7 @@ def _truth_row(msg, data, names: list) -> tuple | None:
     if len(data.position) != n or len(data.velocity) != n:
         return None
     effort = list(data.effort) if len(data.effort) == n else [math.nan] * n
-    stamp_ns = int(data.header.stamp.sec) * 1_000_000_000 + int(data.header.stamp.nanosec)
-    return (msg.log_time_ns, stamp_ns, *data.position, *data.velocity, *effort)
+    return (msg.log_time_ns, contract.stamp_to_ns(data.header.stamp), *data.position, *data.velocity, *effort)
 
 
 def _status_settings(data) -> dict | None:
@@ -181,11 +176,7 @@ def _status_settings(data) -> dict | None:
     return out
 
 
-def _reference_settings(data) -> dict:
-    return {"law": "unknown", "target_deg": [math.degrees(v) for v in data.position], "gains": {}}
-
-
-def _read(bag, kind: str, ctrl_topic: str, est_topic: str | None) -> _Messages:
+def _read(bag, ctrl_topic: str, est_topic: str | None) -> _Messages:
     """Collect the truth, estimate and settings rows and the main topics' log times."""
     main = [contract.ENCODER_COUNTS, contract.JOINT_STATES, _torque_topic(ctrl_topic)]
     out = _Messages(log_times={t: [] for t in main if t in bag.topics})
@@ -203,7 +194,7 @@ def _read(bag, kind: str, ctrl_topic: str, est_topic: str | None) -> _Messages:
             if len(d.position) and len(d.position) == len(d.velocity):
                 out.estimates.append((m.log_time_ns, *d.position, *d.velocity))
         elif m.topic == ctrl_topic:
-            settings = _status_settings(d) if kind == "status" else _reference_settings(d)
+            settings = _status_settings(d)
             if settings is not None:
                 out.events.append((m.log_time_ns, settings))
     if not out.truth:
@@ -285,9 +276,9 @@ def load_run(path, controller: str | None = None, robot: str | None = None) -> R
     if truth_topic not in bag.topics or bag.topics[truth_topic].count == 0:
         raise AnalysisError(f"{bag.path}: no messages on {truth_topic} "
                             f"({contract.TYPES[truth_topic]}, the true state): needed for every index")
-    kind, ctrl_topic = choose_controller(bag, controller)
+    ctrl_topic = choose_controller(bag, controller)
     est = bag.topics.get(contract.JOINT_STATES)
-    msgs = _read(bag, kind, ctrl_topic, contract.JOINT_STATES if est and est.count else None)
+    msgs = _read(bag, ctrl_topic, contract.JOINT_STATES if est and est.count else None)
     n = len(msgs.names)
     log_ns = np.array([r[0] for r in msgs.truth], dtype=np.int64)
     stamp_ns = np.array([r[1] for r in msgs.truth], dtype=np.int64)

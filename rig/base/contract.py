@@ -15,7 +15,6 @@ name                      type                        meaning
 ``/sim/joint_states``     sensor_msgs/JointState      ground truth q, q̇, effort = applied τ [N·m]
 ``~/torque_command``      std_msgs/Float64MultiArray  saturated torque command [N·m] (controller)
 ``~/torque_raw``          std_msgs/Float64MultiArray  command before saturation [N·m]
-``~/reference``           sensor_msgs/JointState      q_d [rad] in force (controller)
 ``~/status``              std_msgs/String             JSON: law, gains, sample (controller)
 ``/clock``                rosgraph_msgs/Clock         simulated time (lockstep only)
 ``/diagnostics``          diagnostic_msgs/            every node, ~1 Hz: rejected inputs, watchdogs,
@@ -38,7 +37,6 @@ DIAGNOSTICS_TYPE = "diagnostic_msgs/msg/DiagnosticArray"
 # Private (``~/``) topics of a controller node; the full name is /<namespace>/<node>/<suffix>.
 CONTROLLER_TORQUE = "~/torque_command"
 CONTROLLER_TORQUE_RAW = "~/torque_raw"
-CONTROLLER_REFERENCE = "~/reference"
 CONTROLLER_STATUS = "~/status"
 
 # Default node names (the executables' names, as ``ros2 run dd_rig <name>`` starts them).
@@ -58,7 +56,6 @@ TYPES = {
 CONTROLLER_TYPES = {
     CONTROLLER_TORQUE: "std_msgs/msg/Float64MultiArray",
     CONTROLLER_TORQUE_RAW: "std_msgs/msg/Float64MultiArray",
-    CONTROLLER_REFERENCE: "sensor_msgs/msg/JointState",
     CONTROLLER_STATUS: "std_msgs/msg/String",
 }
 

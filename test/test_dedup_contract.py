@@ -1,0 +1,27 @@
+"""The topic contract lists only topics a node publishes (a listed, unpublished topic misleads readers)."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+from rig.base import contract
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _published_constants(node_file: Path) -> set:
+    """The ``contract.X`` names passed as the topic of ``create_publisher(type, topic, ...)`` in a node."""
+    out = set()
+    for call in ast.walk(ast.parse(node_file.read_text())):
+        if (isinstance(call, ast.Call) and isinstance(call.func, ast.Attribute) and call.func.attr == "create_publisher"
+                and len(call.args) >= 2 and isinstance(call.args[1], ast.Attribute)
+                and isinstance(call.args[1].value, ast.Name) and call.args[1].value.id == "contract"):
+            out.add(call.args[1].attr)
+    return out
+
+
+def test_every_private_controller_topic_of_the_contract_is_published_by_the_controller():
+    published = {getattr(contract, name) for name in _published_constants(ROOT / "controller_node" / "node.py")}
+    assert set(contract.CONTROLLER_TYPES) <= published, set(contract.CONTROLLER_TYPES) - published
+    assert not hasattr(contract, "CONTROLLER_REFERENCE")
