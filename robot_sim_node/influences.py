@@ -2,7 +2,8 @@
 the batch engine (so a lockstep run and a batch run with one seed stay bit-identical).
 
 Three influences, each from its own stream of ``SeedSequence(seed).spawn(3)`` so that
-switching one on does not change another's draws (all 0 = off, deterministic):
+switching one on does not change another's draws (all 0 = off, deterministic); their names
+and ranges are rows of the plant's parameter table (:data:`robot_sim_node.parameters.INFLUENCES`):
 
 ``q0_dither_counts`` a ∈ [0, 1]
     The arm rests at home, but its true angle lies anywhere inside the encoder count
@@ -24,17 +25,16 @@ from dataclasses import dataclass
 import numpy as np
 
 from .friction import Friction
-
-NAMES = ("q0_dither_counts", "friction_variation", "torque_noise_frac")
+from .parameters import INFLUENCES as NAMES
+from .parameters import TABLE
 
 
 def check(q0_dither_counts: float, friction_variation: float, torque_noise_frac: float):
-    """Reason why the influences are invalid, or None."""
-    for name, v in zip(NAMES, (q0_dither_counts, friction_variation, torque_noise_frac)):
-        if not (isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v) and v >= 0):
-            return f"influence {name} must be a finite number >= 0, got {v!r}"
-    if q0_dither_counts > 1.0:
-        return f"q0_dither_counts must be <= 1 (within one count), got {q0_dither_counts}"
+    """Reason why the influences are invalid (out of their rows' ranges in the plant's table), or None."""
+    for name, v in zip(NAMES, (q0_dither_counts, friction_variation, torque_noise_frac), strict=True):
+        reason = TABLE[name].item_reason(v)
+        if reason:
+            return f"influence {name}: {reason}"
     return None
 
 

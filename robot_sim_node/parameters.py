@@ -1,6 +1,7 @@
 """The plant node's parameter table (see ``docs/parameters.md``). Pure Python/numpy.
 
-The stochastic influences are one row each of :data:`robot_sim_node.influences.NAMES`;
+The stochastic influences are one row each of :data:`INFLUENCES` (their names, units and
+ranges: :mod:`robot_sim_node.influences` checks a value against these rows);
 ``gravity_nm`` defaults to the gravity the robot file's physical parameters imply.
 """
 
@@ -9,17 +10,18 @@ from __future__ import annotations
 from rig.base import contract
 from rig.base.params import COMMON_FIRST, COMMON_LAST, Param, Table
 
-from . import influences
 from .dynamics import build_model
 
 NODE = "robot_sim_node"
 
-#: influence → (units, description, upper bound) (robot_sim_node/influences.py).
+#: influence → (units, description, upper bound); lower bound 0 (robot_sim_node/influences.py).
 _INFLUENCES = {
     "q0_dither_counts": ("counts", "initial angle: anywhere inside this fraction of the count that reads 0", 1.0),
     "friction_variation": ("", "σ of each joint's friction factor max(0, 1 + σ N(0, 1)), drawn per run", None),
     "torque_noise_frac": ("", "σ of the drive torque noise, as a fraction of the torque limit, per sample", None),
 }
+#: The stochastic influences' names, in the order of their seed streams (robot_sim_node/influences.py).
+INFLUENCES = tuple(_INFLUENCES)
 
 
 def true_gravity_nm(robot: dict) -> list:
@@ -44,7 +46,7 @@ TABLE = Table(NODE, (
           default_doc="from the robot file's physical parameters"),
     Param("seed", "int", 0, "seed of the stochastic influences", min=0, max=2**63 - 1, scope="run"),
     *(Param(name, "double", 0.0, f"stochastic influence: {text}; 0: off", units=units, min=0.0, max=hi,
-            scope="run") for name, (units, text, hi) in ((n, _INFLUENCES[n]) for n in influences.NAMES)),
+            scope="run") for name, (units, text, hi) in _INFLUENCES.items()),
     Param("command_limit_factor", "double", 10.0, "reject commands beyond this many times the torque limit",
           min=1.0, max=1e6),
     Param("command_timeout_samples", "int", 8, "realtime: zero torque after this many samples without a valid "

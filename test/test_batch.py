@@ -219,7 +219,7 @@ def test_bad_influences():
         Influences.of({"wind": 1.0})
     with pytest.raises(ValueError, match=">= 0"):
         Influences.of({"torque_noise_frac": -0.1})
-    with pytest.raises(ValueError, match="within one count"):
+    with pytest.raises(ValueError, match=r"q0_dither_counts: expected in \[0.0, 1.0\]"):
         Influences(q0_dither_counts=2.0)
     assert not Influences().any and Influences(friction_variation=0.1).any
 

@@ -8,8 +8,8 @@ writes ``docs/parameters.md``. A row carries what a ``generate_parameter_library
 entry does (``type``, ``default_value``, ``description``, ``read_only``, ``validation:
 bounds<> / one_of<> / fixed_size<>``) plus the units and who may set it. The tables are
 Python, not YAML, because some rows are made from other facts: the gains from
-:data:`controller_node.laws.GAIN_KEYS`, the influences from
-:data:`robot_sim_node.influences.NAMES`, array sizes and some defaults from the robot
+:data:`controller_node.laws.GAIN_KEYS`, the influences (whose ranges
+:mod:`robot_sim_node.influences` checks against these rows), array sizes and some defaults from the robot
 file (``n`` joints, the plant's true gravity).
 
 Checks come in two parts, as ROS applies them: :meth:`Param.type_reason` is how a ROS

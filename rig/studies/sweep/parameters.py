@@ -23,15 +23,16 @@ from controller_node.parameters import gain_parameters
 from rig.base.errors import ConfigError
 from rig.engines.experiment import CONTROLLER, PLANT, TABLES
 from rig.studies.sweep.checks import listed, number
-from robot_sim_node.influences import NAMES as INFLUENCE_NAMES
+from robot_sim_node.parameters import INFLUENCES
 
 #: How a parameter's values are given: grids (usable by both samplers) and random draws.
 GRID_KINDS = ("values", "linspace", "logspace")
 RANDOM_KINDS = ("uniform", "loguniform")
-#: Parameters of the plant node that are not influences.
-PLANT_PARAMETERS = ("friction_scale",)
-#: The run-to-run influences (parameters of the plant node, and of the batch engine's runs).
-INFLUENCE_PARAMETERS = INFLUENCE_NAMES
+#: The run-to-run influences: rows of the plant node's table (and the batch engine's draws).
+INFLUENCE_PARAMETERS = INFLUENCES
+#: The plant node's parameters a spec may vary: its friction scale (a run's ``friction_scale``)
+#: and the influences (a run's ``influences``); their types and ranges are the table's (:func:`node_parameter`).
+PLANT_PARAMETERS = ("friction_scale", *INFLUENCE_PARAMETERS)
 _PARAM_RE = re.compile(r"^([a-z_0-9]+)(?:\[(\d+)\])?$")
 
 #: The tables' ROS types as the sweep names them.
@@ -130,7 +131,7 @@ class Parameter:
 
     def node_name(self, law: str) -> tuple:
         """(node, ROS parameter name) this parameter sets in a run of ``law``."""
-        if self.key in PLANT_PARAMETERS or self.key in INFLUENCE_PARAMETERS:
+        if self.key in PLANT_PARAMETERS:
             return PLANT, self.key
         if self.key == "target_deg":
             return CONTROLLER, "target_deg"
@@ -171,7 +172,7 @@ def _name_of(path, key, pname: str, robot: dict, laws: list) -> tuple:
         raise ConfigError(path, key, "expected a name like kv_nm[0], target_deg[1], friction_scale")
     base, joint = m.group(1), None if m.group(2) is None else int(m.group(2))
     gains = {law: gain_parameters(law) for law in laws}
-    if base in PLANT_PARAMETERS or base in INFLUENCE_PARAMETERS:
+    if base in PLANT_PARAMETERS:
         if joint is not None:
             raise ConfigError(path, key, f"{base} is one number, not per joint")
     elif base == "target_deg" or any(base in gain_parameters(law) for law in LAWS):
@@ -186,7 +187,7 @@ def _name_of(path, key, pname: str, robot: dict, laws: list) -> tuple:
     else:
         known = sorted(set().union(*gains.values()))
         raise ConfigError(path, key, "unknown parameter (gains of the swept laws: " + ", ".join(known)
-                          + "; target_deg[j], friction_scale, " + ", ".join(INFLUENCE_PARAMETERS) + ")")
+                          + "; target_deg[j], " + ", ".join(PLANT_PARAMETERS) + ")")
     return base, joint
 
 
