@@ -150,14 +150,11 @@ def urdf_from_robot(robot: dict, velocity_limit_rad_per_s: float = VELOCITY_LIMI
     effort = [float(v) for v in robot["torque_limit_nm"]]
     lower = [math.radians(float(v)) for v in robot["position_min_deg"]]
     upper = [math.radians(float(v)) for v in robot["position_max_deg"]]
-    I2x, I2y, I2z = p.I2_kgm2
-    I3x, I3y, I3z = p.I3_kgm2
 
     def joint(i, parent, child, origin_z, axis):
         return _revolute(names[i], parent, child, origin_z, axis, (lower[i], upper[i], effort[i],
                                                                    velocity_limit_rad_per_s))
 
-    r1, r2, r3 = _RADIUS_M["link1"], _RADIUS_M["link2"], _RADIUS_M["link3"]
     out = [
         *_header(p),
         f'<robot name="{robot.get("name", "buap_3dof")}">',
@@ -168,6 +165,19 @@ def urdf_from_robot(robot: dict, velocity_limit_rad_per_s: float = VELOCITY_LIMI
         *_cylinder_visual("    ", 0.0, 0.05, 0.12, "frame"),
         "  </link>",
         "",
+        *_arm(p, joint),
+        "</robot>",
+    ]
+    return "\n".join(out) + "\n"
+
+
+def _arm(p: Buap3DofParams, joint) -> list:
+    """The lines of the three moving links, their joints (``joint(i, parent, child, origin_z, axis)``
+    gives joint i's lines) and the tool frame, for the parameters ``p`` (module docstring's table)."""
+    I2x, I2y, I2z = p.I2_kgm2
+    I3x, I3y, I3z = p.I3_kgm2
+    r1, r2, r3 = _RADIUS_M["link1"], _RADIUS_M["link2"], _RADIUS_M["link3"]
+    return [
         *joint(0, "base_link", "link1", 0.0, "0 0 1"),
         '  <link name="link1">',
         *_inertial("    ", LINK1_MASS_KG, 0.0, p.I1_kgm2, p.I1_kgm2, p.I1_kgm2),
@@ -192,9 +202,7 @@ def urdf_from_robot(robot: dict, velocity_limit_rad_per_s: float = VELOCITY_LIMI
         f'    <origin xyz="{_xyz(0, 0, -p.l3_m)}" rpy="0 0 0"/>',
         "  </joint>",
         '  <link name="tool0"/>',
-        "</robot>",
     ]
-    return "\n".join(out) + "\n"
 
 
 def main(argv=None) -> int:
