@@ -2,8 +2,10 @@
 
 M(q) q̈ + C(q, q̇) q̇ + g(q) + τ_f(q̇) = τ   (friction lives in :mod:`robot_sim_node.friction`)
 
-A model holds its physical parameters, the true gravity coefficients (settable: a gravity
-mismatch between plant and controller) and the constants vector of the compiled closed forms
+A model holds its physical parameters, the true gravity coefficients (by default the robot
+file's ``nominal_gravity_nm``, which :func:`rig.base.robots.load_robot` implies from the
+physical parameters where the file leaves it out; settable: a gravity mismatch between
+plant and controller) and the constants vector of the compiled closed forms
 (:mod:`robot_sim_node.rigid_body`, docs/model.md §1 for the 3-DOF arm, §3 for the 2-DOF robot:
 the printed eqs. (14)–(16) of paper 000 are wrong, the document re-derives them), written by
 name in the layout that module defines. The readable matrix forms M, C, g are test oracles
@@ -131,21 +133,19 @@ class Buap3Dof(_Model):
     ----------
     params : Buap3DofParams
         Physical parameters (they fix M and C).
-    gravity_nm : array_like, shape (2,), optional
-        True gravity coefficients [a, b] of g = [0, a s2 + b s23, b s23] N·m. Defaults to
-        the ones the physical parameters imply; a different value emulates a gravity
-        mismatch between the plant and the controller's nominal model.
+    gravity_nm : array_like, shape (2,)
+        True gravity coefficients [a, b] of g = [0, a s2 + b s23, b s23] N·m: the ones
+        ``params`` was built from (:meth:`Buap3DofParams.from_gravity`), or others to emulate
+        a gravity mismatch between the plant and the controller's nominal model.
     """
 
     n = 3
     model_name = "buap_3dof"
 
-    def __init__(self, params: Buap3DofParams, gravity_nm=None):
+    def __init__(self, params: Buap3DofParams, gravity_nm):
         p = params
         self.params = p
-        g0 = p.g0_m_per_s2
-        implied = ((p.m2_kg * p.lc2_m + p.m3_kg * p.l2_m) * g0, p.m3_kg * p.lc3_m * g0)
-        self.gravity_nm = implied if gravity_nm is None else gravity_nm
+        self.gravity_nm = gravity_nm
         I2x, I2y, I2z = p.I2_kgm2
         I3x, I3y, I3z = p.I3_kgm2
         m2, m3, l2, lc2, lc3 = p.m2_kg, p.m3_kg, p.l2_m, p.lc2_m, p.lc3_m
@@ -198,19 +198,20 @@ class Sanchez2Dof(_Model):
 
     With a = l1 cos α − lc2 cos β and B = m2 lc2² sin² β:
     m11 = I1 + m1 lc1² cos² α + m2 a² + B s2², m12 = m2 lc2 a sin β c2,
-    m22 = I2 + m2 lc2² sin² β; g = [0, g0 m2 lc2 sin β s2].
+    m22 = I2 + m2 lc2² sin² β; g = [0, c s2] with c = g0 m2 lc2 sin β (the robot file's
+    ``nominal_gravity_nm``, :func:`rig.base.robots.load_robot` computes it).
 
     Parameters
     ----------
     params : Sanchez2DofParams
-    gravity_nm : array_like, shape (1,), optional
-        True gravity coefficient of g2 = c sin q2 [N·m]; defaults to the implied one.
+    gravity_nm : array_like, shape (1,)
+        True gravity coefficient c of g2 = c sin q2 [N·m].
     """
 
     n = 2
     model_name = "sanchez_2dof"
 
-    def __init__(self, params: Sanchez2DofParams, gravity_nm=None):
+    def __init__(self, params: Sanchez2DofParams, gravity_nm):
         p = params
         self.params = p
         sb = math.sin(p.beta_rad)
@@ -224,19 +225,22 @@ class Sanchez2Dof(_Model):
             C.K12: p.m2_kg * p.lc2_m * a * sb,
             C.M22: p.I2_kgm2 + B,
         }
-        implied = (p.g0_m_per_s2 * p.m2_kg * p.lc2_m * sb,)
-        self.gravity_nm = implied if gravity_nm is None else gravity_nm
+        self.gravity_nm = gravity_nm
 
     def _constants(self) -> dict:
         return {**self._inertial, SanchezConstant.GRAVITY_C: self._g[0]}
 
 
 def build_model(robot: dict, gravity_nm=None):
-    """Model object for a robot file (``config/robots/*.yaml``) already loaded as a dict."""
+    """Model object for a robot file (``config/robots/*.yaml``) already loaded as a dict.
+
+    ``gravity_nm``: the true gravity coefficients [N·m]; None: the robot's ``nominal_gravity_nm``.
+    """
     kind = robot["model"]
+    if kind not in MODEL_KINDS:
+        raise ValueError(f"unknown model {kind!r} (known: {', '.join(MODEL_KINDS)})")
+    nominal = robot["nominal_gravity_nm"]
+    true_gravity = nominal if gravity_nm is None else gravity_nm
     if kind == "buap_3dof":
-        params = Buap3DofParams.from_gravity(robot["nominal_gravity_nm"], robot["physical"])
-        return Buap3Dof(params, gravity_nm)
-    if kind == "sanchez_2dof":
-        return Sanchez2Dof(Sanchez2DofParams.from_physical(robot["physical"]), gravity_nm)
-    raise ValueError(f"unknown model {kind!r} (known: buap_3dof, sanchez_2dof)")
+        return Buap3Dof(Buap3DofParams.from_gravity(nominal, robot["physical"]), true_gravity)
+    return Sanchez2Dof(Sanchez2DofParams.from_physical(robot["physical"]), true_gravity)

@@ -2,7 +2,8 @@
 
 The stochastic influences are one row each of :data:`INFLUENCES` (their names, units and
 ranges: :mod:`robot_sim_node.influences` checks a value against these rows);
-``gravity_nm`` defaults to the gravity the robot file's physical parameters imply.
+``gravity_nm`` defaults to the robot file's ``nominal_gravity_nm`` (:func:`dynamics.build_model`; the
+loader implies it from the physical parameters where the file leaves it out).
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ INFLUENCES = tuple(_INFLUENCES)
 
 
 def true_gravity_nm(robot: dict) -> list:
-    """The plant's gravity coefficients [N·m] the robot file's physical parameters imply."""
+    """The plant's default true gravity coefficients [N·m]: the robot's nominal ones (:func:`dynamics.build_model`)."""
     return [float(v) for v in build_model(robot).gravity_nm]
 
 

@@ -183,7 +183,12 @@ def _nominal_gravity(path, data, model, physical) -> list:
 
 
 def _implied_gravity(model: str, ph: dict) -> list:
-    """Gravity coefficients the physical parameters imply (for files that leave them out)."""
+    """Gravity coefficients [N·m] the physical parameters imply, for files that leave them out.
+
+    The one place of the equation: the 2-DOF robot's c = g0 m2 lc2 sin β (docs/model.md §3);
+    the plant's dynamics take it as the loaded robot's ``nominal_gravity_nm``. The 3-DOF arm's
+    file must state [a, b] (its lc2, lc3 are derived from them): its keys are only checked here.
+    """
     if model == "sanchez_2dof":
         g0, m2, lc2, beta = (float(ph[k]) for k in ("g0_m_per_s2", "m2_kg", "lc2_m", "beta_deg"))
         return [g0 * m2 * lc2 * math.sin(math.radians(beta))]
