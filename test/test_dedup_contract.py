@@ -25,3 +25,16 @@ def test_every_private_controller_topic_of_the_contract_is_published_by_the_cont
     published = {getattr(contract, name) for name in _published_constants(ROOT / "controller_node" / "node.py")}
     assert set(contract.CONTROLLER_TYPES) <= published, set(contract.CONTROLLER_TYPES) - published
     assert not hasattr(contract, "CONTROLLER_REFERENCE")
+
+
+def test_split_ns_is_the_inverse_of_stamp_to_ns():
+    class Stamp:
+        sec = nanosec = 0
+
+    for t_ns in (0, 1, 999_999_999, 1_000_000_000, 2_500_000 * 801, 1_765_000_000_123_456_789, -1):
+        sec, nanosec = contract.split_ns(t_ns)
+        assert 0 <= nanosec < contract.NS_PER_S
+        stamp = Stamp()
+        contract.ns_to_stamp(t_ns, stamp)
+        assert (stamp.sec, stamp.nanosec) == (sec, nanosec)
+        assert contract.stamp_to_ns(stamp) == t_ns

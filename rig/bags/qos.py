@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import yaml
 
+from rig.base.contract import split_ns
+
 __all__ = ["INFINITE", "duration_dict", "parse_qos", "qos_dict", "qos_from_profile", "replay_profile"]
 
 #: rmw's "infinite" duration as rosbag2 writes it.
@@ -38,7 +40,7 @@ def qos_dict(history="keep_last", depth=10, reliability="reliable", durability="
 
 def duration_dict(duration_ns: int) -> dict:
     """A duration [ns] as rosbag2 writes it: ``{"sec", "nsec"}``."""
-    sec, nsec = divmod(int(duration_ns), 1_000_000_000)
+    sec, nsec = split_ns(duration_ns)
     return {"sec": sec, "nsec": nsec}
 
 

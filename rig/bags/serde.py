@@ -11,6 +11,7 @@ from __future__ import annotations
 from mcap_ros2._dynamic import generate_dynamic, serialize_dynamic
 
 from rig.bags.typesys import message_definition, normalize_type
+from rig.base.contract import split_ns
 from rig.base.errors import BagError
 
 __all__ = ["Decoders", "Serializer", "float64_array", "joint_state", "stamp"]
@@ -79,7 +80,7 @@ def _make_decoder(schema, type_name: str):
 
 def stamp(t_ns: int) -> dict:
     """A builtin_interfaces/Time as plain values, from integer nanoseconds."""
-    sec, nanosec = divmod(int(t_ns), 1_000_000_000)
+    sec, nanosec = split_ns(t_ns)
     return {"sec": sec, "nanosec": nanosec}
 
 

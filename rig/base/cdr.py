@@ -20,6 +20,8 @@ from __future__ import annotations
 
 import struct
 
+from rig.base.contract import split_ns
+
 HEADER = b"\x00\x01\x00\x00"
 
 
@@ -98,8 +100,7 @@ class JointStateEncoder:
 
     def encode(self, t_ns: int, position=(), velocity=(), effort=()) -> bytes:
         """The CDR bytes of the message stamped ``t_ns`` [ns] with these arrays (floats)."""
-        sec, nsec = divmod(int(t_ns), 1_000_000_000)
-        values = [(sec, nsec)] + [a for a, n in zip((position, velocity, effort), self.lengths) if n]
+        values = [split_ns(t_ns)] + [a for a, n in zip((position, velocity, effort), self.lengths) if n]
         return _join(self._consts, self._structs, values)
 
 

@@ -84,11 +84,20 @@ def rig_qos(depth: int = QOS_DEPTH):
     )
 
 
+#: Nanoseconds per second: a builtin_interfaces/Time (or Duration) is (sec, nanosec) of this.
+NS_PER_S = 1_000_000_000
+
+
+def split_ns(t_ns: int) -> tuple[int, int]:
+    """(sec, nanosec) of integer nanoseconds, as builtin_interfaces/Time holds them (0 ≤ nanosec < 10⁹)."""
+    return divmod(int(t_ns), NS_PER_S)
+
+
 def stamp_to_ns(stamp) -> int:
     """builtin_interfaces/Time → integer nanoseconds."""
-    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+    return int(stamp.sec) * NS_PER_S + int(stamp.nanosec)
 
 
 def ns_to_stamp(t_ns: int, stamp) -> None:
     """Fill a builtin_interfaces/Time in place from integer nanoseconds."""
-    stamp.sec, stamp.nanosec = divmod(int(t_ns), 1_000_000_000)
+    stamp.sec, stamp.nanosec = split_ns(t_ns)
