@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from rig.base.counter import wrap_int32
+from rig.base.counter import rad_per_count, wrap_int32
 from rig.base.jit import jit_noalloc
 
 
@@ -67,7 +67,7 @@ class BackwardDifference:
         if not period_s > 0:
             raise ValueError("period_s must be positive")
         self.period_s = float(period_s)
-        self.rad_per_count = 2.0 * np.pi / self.cpr.astype(np.float64)
+        self.rad_per_count = rad_per_count(self.cpr)
         self.n = len(self.cpr)
         self.reset()
 

@@ -24,6 +24,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from rig.base.counter import rad_per_count
+
 from .friction import Friction
 from .parameters import INFLUENCES as NAMES
 from .parameters import TABLE
@@ -92,7 +94,7 @@ def draw(seed: int, counts_per_rev, torque_limit_nm, q0_dither_counts: float = 0
     s_q0, s_fr, s_tau = (np.random.default_rng(s) for s in np.random.SeedSequence(int(seed)).spawn(3))
     q0 = None
     if q0_dither_counts > 0:
-        q0 = q0_dither_counts * s_q0.random(n) * (2.0 * np.pi / np.asarray(counts_per_rev, dtype=float))
+        q0 = q0_dither_counts * s_q0.random(n) * rad_per_count(counts_per_rev)
     factors = np.ones(n)
     if friction_variation > 0:
         factors = np.maximum(0.0, 1.0 + friction_variation * s_fr.standard_normal(n))

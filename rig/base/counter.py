@@ -8,6 +8,8 @@ with it (so a counter wrap is a step of one count, not 2³²).
 
 from __future__ import annotations
 
+import numpy as np
+
 from rig.base.jit import interpreted, jit
 
 INT32_SPAN = 1 << 32
@@ -24,3 +26,9 @@ def wrap_int32(x):
 
 #: The same source on numpy arrays (elementwise, any shape, int64), for code outside the kernels.
 wrap_int32_array = interpreted(wrap_int32)
+
+
+def rad_per_count(counts_per_rev) -> np.ndarray:
+    """The angle of one count, 2π / cpr_i [rad], shape (n,) of ``counts_per_rev`` (n,): the
+    estimator's q = counts · 2π / cpr and the width of the count that reads 0."""
+    return 2.0 * np.pi / np.asarray(counts_per_rev, dtype=np.float64)
