@@ -65,7 +65,7 @@ class EncoderNode(Node):
         self.previous, self.missed = counts, 0
         q, v = self.estimator.update(counts)
         if self.lockstep:
-            t_ns = round(self.k * self.estimator.period_s * 1e9)
+            t_ns = contract.sample_time_ns(self.k, self.estimator.period_s)
         else:
             t_ns = self.get_clock().now().nanoseconds
         self.k += 1

@@ -222,7 +222,7 @@ class RobotSimNode(Node):
 
     def _publish_sample(self):
         p = self.plant
-        t_ns = round(p.k * self.plant.dt_s * 1e9)
+        t_ns = contract.sample_time_ns(p.k, self.plant.dt_s)
         if self.mode == "lockstep":
             contract.ns_to_stamp(t_ns, self.msg_clock.clock)
             self.pub_clock.publish(self.msg_clock)

@@ -6,6 +6,7 @@ import ast
 from pathlib import Path
 
 from rig.base import contract
+from rig.base.robots import ROBOTS, load_robot
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -38,3 +39,11 @@ def test_split_ns_is_the_inverse_of_stamp_to_ns():
         contract.ns_to_stamp(t_ns, stamp)
         assert (stamp.sec, stamp.nanosec) == (sec, nanosec)
         assert contract.stamp_to_ns(stamp) == t_ns
+
+
+def test_sample_time_is_k_periods_in_whole_nanoseconds():
+    for name in ROBOTS:
+        period_s = load_robot(name)["sample_period_s"]
+        period_ns = round(period_s * 1e9)
+        for k in (0, 1, 2, 400, 801, 2000, 3_600 * 400):
+            assert contract.sample_time_ns(k, period_s) == k * period_ns

@@ -93,6 +93,12 @@ def split_ns(t_ns: int) -> tuple[int, int]:
     return divmod(int(t_ns), NS_PER_S)
 
 
+def sample_time_ns(k: int, period_s: float) -> int:
+    """The time of sample k, round(k · T · 10⁹) [ns] from the run's start: the stamp of sample k
+    in lockstep (the plant's /clock and truth, the estimator's estimate) and in a batch run's bag."""
+    return round(k * period_s * NS_PER_S)
+
+
 def stamp_to_ns(stamp) -> int:
     """builtin_interfaces/Time → integer nanoseconds."""
     return int(stamp.sec) * NS_PER_S + int(stamp.nanosec)

@@ -19,7 +19,6 @@ def write_result(result, path, start_ns: int = 0) -> str:
     at k = 0. Returns the bag path.
     """
     ser = Serializer()
-    T_ns = round(result.period_s * 1e9)
     names = list(result.joint_names)
     status_topic = contract.controller_topic(contract.CONTROLLER_STATUS)
     torque_topic = contract.controller_topic(contract.CONTROLLER_TORQUE)
@@ -37,7 +36,7 @@ def write_result(result, path, start_ns: int = 0) -> str:
         n = len(result.t)
         zero = [0.0] * len(names)
         for k in range(n + 1):
-            t = start_ns + k * T_ns
+            t = start_ns + contract.sample_time_ns(k, result.period_s)
             w.write(contract.CLOCK, t, ser("rosgraph_msgs/msg/Clock", {"clock": stamp(t)}))
             final = k == n
             q, qd = (result.q_final, result.qd_final) if final else (result.q[k], result.qd[k])
