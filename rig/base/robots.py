@@ -114,7 +114,7 @@ def load_robot(name_or_path) -> dict:
     out = {"path": str(path), "name": data.get("name", model), "model": model, "n": n,
            "sample_period_s": _sample_period(path, data), "joint_names": list(_get(path, data, "joints.names")),
            **_joints(path, data, n), "physical": _get(path, data, "physical"),
-           "friction": _friction(path, data, n)}
+           "friction": friction_section(path, data, n)}
     out["nominal_gravity_nm"] = _nominal_gravity(path, data, model, out["physical"])
     return out
 
@@ -158,8 +158,10 @@ def _joints(path, data, n) -> dict:
     return out
 
 
-def _friction(path, data, n) -> dict:
-    """Viscous [N·m·s/rad], Coulomb and static [N·m] friction and the Stribeck velocity [rad/s]."""
+def friction_section(path, data, n) -> dict:
+    """``data``'s ``friction`` section, checked: viscous [N·m·s/rad], Coulomb and static [N·m]
+    friction and the Stribeck velocity [rad/s], n values each (a robot file's, or a calibration
+    file's, which has the same schema). A problem is a :class:`ConfigError` naming ``path`` and the key."""
     fr = {key: _floats(path, f"friction.{key}", _get(path, data, f"friction.{key}"), n, nonnegative=True)
           for key in ("viscous_nms_per_rad", "coulomb_nm", "static_nm", "stribeck_velocity_rad_per_s")}
     if any(s < c for s, c in zip(fr["static_nm"], fr["coulomb_nm"])):

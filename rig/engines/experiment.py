@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import copy
 import dataclasses
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -29,7 +28,7 @@ import encoder_node.parameters as estimator_parameters
 import robot_sim_node.parameters as plant_parameters
 from controller_node.settings import check
 from rig.base.errors import ConfigError
-from rig.base.robots import ROBOTS, config_dir, load_robot, read_yaml
+from rig.base.robots import ROBOTS, config_dir, friction_section, load_robot, read_yaml
 
 CONTROLLER = controller_parameters.NODE
 PLANT = plant_parameters.NODE
@@ -278,20 +277,9 @@ def load_plant_overrides(path) -> dict:
         raise ConfigError(path, "robot", f"expected one of {', '.join(ROBOTS)}, got {robot_name!r}")
     robot = load_robot(robot_name)
     n = robot["n"]
-    fr = data.get("friction")
-    if not isinstance(fr, dict):
+    if not isinstance(data.get("friction"), dict):
         raise ConfigError(path, "friction", "missing or not a mapping")
-    friction = {}
-    for key in ("viscous_nms_per_rad", "coulomb_nm", "static_nm", "stribeck_velocity_rad_per_s"):
-        value = fr.get(key)
-        if not isinstance(value, list) or len(value) != n or not all(
-                isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v >= 0 for v in value):
-            raise ConfigError(path, f"friction.{key}", f"expected {n} finite numbers >= 0, got {value!r}")
-        friction[key] = [float(v) for v in value]
-    if any(s < c for s, c in zip(friction["static_nm"], friction["coulomb_nm"])):
-        raise ConfigError(path, "friction.static_nm", "static friction must be >= Coulomb friction")
-    if not all(v > 0 for v in friction["stribeck_velocity_rad_per_s"]):
-        raise ConfigError(path, "friction.stribeck_velocity_rad_per_s", "values must be > 0")
+    friction = friction_section(path, data, n)
     gravity = data.get("gravity_nm")
     if gravity is not None:
         # The plant's gravity_nm row (its size is the robot model's); integers are fine here (not a ROS file).
