@@ -2,7 +2,8 @@
 the batch engine (so a lockstep run and a batch run with one seed stay bit-identical).
 
 Three influences, each from its own stream of ``SeedSequence(seed).spawn(3)`` so that
-switching one on does not change another's draws (all 0 = off, deterministic):
+switching one on does not change another's draws (all 0 = off, deterministic); their names
+and ranges are rows of the plant's parameter table (:data:`robot_sim_node.parameters.INFLUENCES`):
 
 ``q0_dither_counts`` a ∈ [0, 1]
     The arm rests at home, but its true angle lies anywhere inside the encoder count
@@ -23,18 +24,19 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .friction import Friction
+from rig.base.counter import rad_per_count
 
-NAMES = ("q0_dither_counts", "friction_variation", "torque_noise_frac")
+from .friction import Friction
+from .parameters import INFLUENCES as NAMES
+from .parameters import TABLE
 
 
 def check(q0_dither_counts: float, friction_variation: float, torque_noise_frac: float):
-    """Reason why the influences are invalid, or None."""
-    for name, v in zip(NAMES, (q0_dither_counts, friction_variation, torque_noise_frac)):
-        if not (isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v) and v >= 0):
-            return f"influence {name} must be a finite number >= 0, got {v!r}"
-    if q0_dither_counts > 1.0:
-        return f"q0_dither_counts must be <= 1 (within one count), got {q0_dither_counts}"
+    """Reason why the influences are invalid (out of their rows' ranges in the plant's table), or None."""
+    for name, v in zip(NAMES, (q0_dither_counts, friction_variation, torque_noise_frac), strict=True):
+        reason = TABLE[name].item_reason(v)
+        if reason:
+            return f"influence {name}: {reason}"
     return None
 
 
@@ -92,7 +94,7 @@ def draw(seed: int, counts_per_rev, torque_limit_nm, q0_dither_counts: float = 0
     s_q0, s_fr, s_tau = (np.random.default_rng(s) for s in np.random.SeedSequence(int(seed)).spawn(3))
     q0 = None
     if q0_dither_counts > 0:
-        q0 = q0_dither_counts * s_q0.random(n) * (2.0 * np.pi / np.asarray(counts_per_rev, dtype=float))
+        q0 = q0_dither_counts * s_q0.random(n) * rad_per_count(counts_per_rev)
     factors = np.ones(n)
     if friction_variation > 0:
         factors = np.maximum(0.0, 1.0 + friction_variation * s_fr.standard_normal(n))

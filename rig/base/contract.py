@@ -15,7 +15,6 @@ name                      type                        meaning
 ``/sim/joint_states``     sensor_msgs/JointState      ground truth q, q̇, effort = applied τ [N·m]
 ``~/torque_command``      std_msgs/Float64MultiArray  saturated torque command [N·m] (controller)
 ``~/torque_raw``          std_msgs/Float64MultiArray  command before saturation [N·m]
-``~/reference``           sensor_msgs/JointState      q_d [rad] in force (controller)
 ``~/status``              std_msgs/String             JSON: law, gains, sample (controller)
 ``/clock``                rosgraph_msgs/Clock         simulated time (lockstep only)
 ``/diagnostics``          diagnostic_msgs/            every node, ~1 Hz: rejected inputs, watchdogs,
@@ -38,7 +37,6 @@ DIAGNOSTICS_TYPE = "diagnostic_msgs/msg/DiagnosticArray"
 # Private (``~/``) topics of a controller node; the full name is /<namespace>/<node>/<suffix>.
 CONTROLLER_TORQUE = "~/torque_command"
 CONTROLLER_TORQUE_RAW = "~/torque_raw"
-CONTROLLER_REFERENCE = "~/reference"
 CONTROLLER_STATUS = "~/status"
 
 # Default node names (the executables' names, as ``ros2 run dd_rig <name>`` starts them).
@@ -58,7 +56,6 @@ TYPES = {
 CONTROLLER_TYPES = {
     CONTROLLER_TORQUE: "std_msgs/msg/Float64MultiArray",
     CONTROLLER_TORQUE_RAW: "std_msgs/msg/Float64MultiArray",
-    CONTROLLER_REFERENCE: "sensor_msgs/msg/JointState",
     CONTROLLER_STATUS: "std_msgs/msg/String",
 }
 
@@ -87,11 +84,26 @@ def rig_qos(depth: int = QOS_DEPTH):
     )
 
 
+#: Nanoseconds per second: a builtin_interfaces/Time (or Duration) is (sec, nanosec) of this.
+NS_PER_S = 1_000_000_000
+
+
+def split_ns(t_ns: int) -> tuple[int, int]:
+    """(sec, nanosec) of integer nanoseconds, as builtin_interfaces/Time holds them (0 ≤ nanosec < 10⁹)."""
+    return divmod(int(t_ns), NS_PER_S)
+
+
+def sample_time_ns(k: int, period_s: float) -> int:
+    """The time of sample k, round(k · T · 10⁹) [ns] from the run's start: the stamp of sample k
+    in lockstep (the plant's /clock and truth, the estimator's estimate) and in a batch run's bag."""
+    return round(k * period_s * NS_PER_S)
+
+
 def stamp_to_ns(stamp) -> int:
     """builtin_interfaces/Time → integer nanoseconds."""
-    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+    return int(stamp.sec) * NS_PER_S + int(stamp.nanosec)
 
 
 def ns_to_stamp(t_ns: int, stamp) -> None:
     """Fill a builtin_interfaces/Time in place from integer nanoseconds."""
-    stamp.sec, stamp.nanosec = divmod(int(t_ns), 1_000_000_000)
+    stamp.sec, stamp.nanosec = split_ns(t_ns)
