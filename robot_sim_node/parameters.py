@@ -44,7 +44,7 @@ TABLE = Table(NODE, (
           runtime=True),
     Param("gravity_nm", "double_array", None, "true gravity coefficients (≠ the controller's nominal ones: a "
           "gravity mismatch)", units="N·m", runtime=True, size="gravity terms", default_from=true_gravity_nm,
-          default_doc="from the robot file's physical parameters"),
+          default_doc="the robot file's nominal_gravity_nm"),
     Param("seed", "int", 0, "seed of the stochastic influences", min=0, max=2**63 - 1, scope="run"),
     *(Param(name, "double", 0.0, f"stochastic influence: {text}; 0: off", units=units, min=0.0, max=hi,
             scope="run") for name, (units, text, hi) in _INFLUENCES.items()),
