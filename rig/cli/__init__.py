@@ -13,7 +13,7 @@ import argparse
 import importlib
 import sys
 
-from rig.base.errors import ConfigError
+from rig.base.errors import RigError
 
 #: Modules that add subcommands, in the order ``rig --help`` lists them.
 COMMAND_MODULES = (
@@ -43,7 +43,7 @@ def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     try:
         code = args.func(args)
-    except ConfigError as exc:
+    except RigError as exc:  # a malformed config, bag, spec …: one line, exit 2
         print(f"rig: error: {exc}", file=sys.stderr)
         code = 2
     except KeyboardInterrupt:
