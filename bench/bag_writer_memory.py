@@ -17,8 +17,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from rig.bags import BagWriter  # noqa: E402
-from rig.base import cdr  # noqa: E402
+from rig.bags import BagWriter
+from rig.base import cdr
 
 
 def main(argv=None) -> int:

@@ -22,8 +22,17 @@ REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
 #: The counted functions; each is replaced where it is called from (its own module and stick_slip).
-COUNTED = ("forward_dynamics", "constrained_dynamics", "mass_and_bias", "_solve_free", "_rk4",
-           "_locate_crossing", "_project", "_mode", "_substep")
+COUNTED = (
+    "forward_dynamics",
+    "constrained_dynamics",
+    "mass_and_bias",
+    "_solve_free",
+    "_rk4",
+    "_locate_crossing",
+    "_project",
+    "_mode",
+    "_substep",
+)
 
 
 def count() -> dict:
@@ -40,6 +49,7 @@ def count() -> dict:
         def wrapped(*a, _fn=fn, _name=name):
             calls[_name] += 1
             return _fn(*a)
+
         for module in {home, stick_slip}:
             if hasattr(module, name):
                 setattr(module, name, wrapped)

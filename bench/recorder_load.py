@@ -82,22 +82,34 @@ def analyse_bag(bag_dir: Path, period_ns: int) -> dict:
     # the bag holds: the recorder's own losses, apart from what DDS never delivered.
     received = received_counts(bag)
     out["received_by_recorder"] = received
-    out["recorder_lost_of_received"] = None if received is None else int(sum(
-        max(0, n - out["topics"].get(t, 0)) for t, n in received.items()))
+    out["recorder_lost_of_received"] = (
+        None if received is None else int(sum(max(0, n - out["topics"].get(t, 0)) for t, n in received.items()))
+    )
     seqs = [m.data.data for m in bag.messages([LOAD_TOPIC], decode=True)]
     s = np.asarray(seqs, dtype=np.int64)
     uniq = np.unique(s)
-    out["load"] = {"recorded": int(len(s)), "unique": int(len(uniq)), "duplicates": int(len(s) - len(uniq)),
-                   "reordered": int(np.sum(np.diff(s) < 0)) if len(s) > 1 else 0,
-                   "first_seq": int(uniq[0]) if len(uniq) else None, "last_seq": int(uniq[-1]) if len(uniq) else None,
-                   "missing_between_first_and_last": int(uniq[-1] - uniq[0] + 1 - len(uniq)) if len(uniq) else None}
-    ks = [round(contract.stamp_to_ns(m.data.header.stamp) / period_ns)
-          for m in bag.messages([contract.TRUE_JOINT_STATES], decode=True)]
+    out["load"] = {
+        "recorded": len(s),
+        "unique": len(uniq),
+        "duplicates": int(len(s) - len(uniq)),
+        "reordered": int(np.sum(np.diff(s) < 0)) if len(s) > 1 else 0,
+        "first_seq": int(uniq[0]) if len(uniq) else None,
+        "last_seq": int(uniq[-1]) if len(uniq) else None,
+        "missing_between_first_and_last": int(uniq[-1] - uniq[0] + 1 - len(uniq)) if len(uniq) else None,
+    }
+    ks = [
+        round(contract.stamp_to_ns(m.data.header.stamp) / period_ns)
+        for m in bag.messages([contract.TRUE_JOINT_STATES], decode=True)
+    ]
     k = np.unique(np.asarray(ks, dtype=np.int64))
     # The braked plant repeats k while disabled; here it is enabled from the start.
-    out["truth"] = {"recorded": len(ks), "distinct_k": int(len(k)),
-                    "first_k": int(k[0]) if len(k) else None, "last_k": int(k[-1]) if len(k) else None,
-                    "missing_k_between_first_and_last": int(k[-1] - k[0] + 1 - len(k)) if len(k) else None}
+    out["truth"] = {
+        "recorded": len(ks),
+        "distinct_k": len(k),
+        "first_k": int(k[0]) if len(k) else None,
+        "last_k": int(k[-1]) if len(k) else None,
+        "missing_k_between_first_and_last": int(k[-1] - k[0] + 1 - len(k)) if len(k) else None,
+    }
     return out
 
 
@@ -116,30 +128,51 @@ def main(argv=None) -> int:
     bag_dir = args.keep or work / "bag"
     cfg = str(config_dir() / "buap_45_45_90.yaml")
     children, rec, pub = [], None, None
-    result = {"command": " ".join(["bench/recorder_load.py", *(argv or sys.argv[1:])]), "domain_id": domain,
-              "duration_s": args.duration, "rate_hz": args.rate}
+    result = {
+        "command": " ".join(["bench/recorder_load.py", *(argv or sys.argv[1:])]),
+        "domain_id": domain,
+        "duration_s": args.duration,
+        "rate_hz": args.rate,
+    }
     try:
         rec_log = open(work / "recorder.log", "wb")
         rec = start_recorder_process(bag_dir, env=env, all_topics=True, stdout=rec_log, stderr=rec_log)
         for node in (contract.PLANT_NODE, contract.ESTIMATOR_NODE, contract.CONTROLLER_NODE):
-            children.append(start(node, [executable(node), "--ros-args", "--params-file", cfg,
-                                         "-p", "enabled:=true"] if node == contract.PLANT_NODE else
-                                  [executable(node), "--ros-args", "--params-file", cfg], env, work))
+            children.append(
+                start(
+                    node,
+                    [executable(node), "--ros-args", "--params-file", cfg, "-p", "enabled:=true"]
+                    if node == contract.PLANT_NODE
+                    else [executable(node), "--ros-args", "--params-file", cfg],
+                    env,
+                    work,
+                )
+            )
         wait_recorder_ready(rec, received=True, spin=lambda s: time.sleep(s))
-        pub = subprocess.Popen([sys.executable, "-c", PUBLISHER, str(args.rate)], env=env,
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        pub = subprocess.Popen(
+            [sys.executable, "-c", PUBLISHER, str(args.rate)],
+            env=env,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
         rss = []
         t0 = time.monotonic()
         while time.monotonic() - t0 < args.duration:
-            rss.append({"t_s": round(time.monotonic() - t0, 1), "recorder_kb": rss_kb(rec.pid),
-                        **{c.name + "_kb": rss_kb(c.popen.pid) for c in children}})
+            rss.append(
+                {
+                    "t_s": round(time.monotonic() - t0, 1),
+                    "recorder_kb": rss_kb(rec.pid),
+                    **{c.name + "_kb": rss_kb(c.popen.pid) for c in children},
+                }
+            )
             dead = [c.name for c in children if not c.alive()] + (["recorder"] if rec.poll() is not None else [])
             if dead:
                 result["error"] = f"died: {dead}"
                 break
             time.sleep(min(args.every, max(0.0, args.duration - (time.monotonic() - t0))))
         pub.send_signal(2)
-        out, err = pub.communicate(timeout=30)
+        out, _err = pub.communicate(timeout=30)
         result["load_published"] = int(out.strip().splitlines()[-1]) if out.strip() else None
         time.sleep(2.0)  # let the recorder write what DDS already delivered (bench, not a test)
         stop(children)

@@ -5,7 +5,8 @@
 Runs ``rig run --duration D --json`` (realtime, HE1 to [45, 45, 90] deg, ``--record`` to
 also record a bag) on a domain picked here, and joins that domain with a probe node that
 takes, for every /encoder/counts message, the wall time until the next torque command
-arrives (the loop latency seen from outside: estimator + controller + transport) and the error of the truth against the target. Every ``--every`` s it
+arrives (the loop latency seen from outside: estimator + controller + transport) and the
+error of the truth against the target. Every ``--every`` s it
 writes one row: t, RSS [kB] of each process of the run (found in /proc by name and
 ROS_DOMAIN_ID), latency median / p99 / max [ms] of the window, the worst |error| [deg] of
 the window, and the plant's watchdog trips and rejections (from /diagnostics). The JSON
@@ -53,8 +54,6 @@ def processes(domain: int) -> dict:
     return found
 
 
-
-
 def summarize(rows) -> dict:
     """Start against end: RSS of each process (first and last row that has it, and the
     largest), latency of the first and last full window, watchdog trips, worst error late."""
@@ -64,16 +63,23 @@ def summarize(rows) -> dict:
     for n in names:
         seen = [(r["t_s"], r["rss_kb"][n]) for r in with_rss if r["rss_kb"].get(n) is not None]
         if seen:
-            rss[n] = {"start_kb": seen[0][1], "start_t_s": seen[0][0], "end_kb": seen[-1][1],
-                      "end_t_s": seen[-1][0], "max_kb": max(v for _, v in seen),
-                      "growth_kb": seen[-1][1] - seen[0][1]}
+            rss[n] = {
+                "start_kb": seen[0][1],
+                "start_t_s": seen[0][0],
+                "end_kb": seen[-1][1],
+                "end_t_s": seen[-1][0],
+                "max_kb": max(v for _, v in seen),
+                "growth_kb": seen[-1][1] - seen[0][1],
+            }
     lat = [r for r in rows if r["latency_ms"] and r["latency_ms"]["n"] > 100]
     out = {"rss": rss}
     if lat:
-        out["latency_ms"] = {"start": {**lat[0]["latency_ms"], "t_s": lat[0]["t_s"]},
-                             "end": {**lat[-1]["latency_ms"], "t_s": lat[-1]["t_s"]},
-                             "worst_window_p99": max(r["latency_ms"]["p99"] for r in lat)}
-    late = rows[len(rows) // 2:]
+        out["latency_ms"] = {
+            "start": {**lat[0]["latency_ms"], "t_s": lat[0]["t_s"]},
+            "end": {**lat[-1]["latency_ms"], "t_s": lat[-1]["t_s"]},
+            "worst_window_p99": max(r["latency_ms"]["p99"] for r in lat),
+        }
+    late = rows[len(rows) // 2 :]
     out["max_abs_error_deg_second_half"] = max((r["max_abs_error_deg"] for r in late), default=None)
     out["watchdog_trips_end"] = rows[-1]["watchdog_trips"] if rows else None
     out["rejected_end"] = rows[-1]["rejected"] if rows else None
@@ -98,8 +104,19 @@ def main(argv=None) -> int:
     domain = pick_domain_id()
     work = Path(tempfile.mkdtemp(prefix="bench_soak_"))
     target = np.radians([45.0, 45.0, 90.0])
-    cmd = [sys.executable, "-m", "rig.cli", "run", "--json", "--duration", str(args.duration),
-           "--domain-id", str(domain), "--log-dir", str(work / "logs")]
+    cmd = [
+        sys.executable,
+        "-m",
+        "rig.cli",
+        "run",
+        "--json",
+        "--duration",
+        str(args.duration),
+        "--domain-id",
+        str(domain),
+        "--log-dir",
+        str(work / "logs"),
+    ]
     cmd += ["--bag", str(work / "bag")] if args.record else ["--no-record"]
     run = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO)
     apply_ros_env(domain)
@@ -139,14 +156,23 @@ def main(argv=None) -> int:
             now = time.monotonic()
             if now >= next_row:
                 lat = np.asarray(w["lat"]) * 1e3
-                rows.append({"t_s": round(now - t0, 1),
-                             "rss_kb": {n: rss_kb(p) for n, p in sorted(processes(domain).items())},
-                             "latency_ms": None if not len(lat) else {
-                                 "n": int(len(lat)), "median": round(float(np.median(lat)), 3),
-                                 "p99": round(float(np.percentile(lat, 99)), 3), "max": round(float(lat.max()), 3)},
-                             "max_abs_error_deg": round(w["err"], 4),
-                             "watchdog_trips": w["diag"].get("watchdog_trips"),
-                             "rejected": w["diag"].get("rejected")})
+                rows.append(
+                    {
+                        "t_s": round(now - t0, 1),
+                        "rss_kb": {n: rss_kb(p) for n, p in sorted(processes(domain).items())},
+                        "latency_ms": None
+                        if not len(lat)
+                        else {
+                            "n": len(lat),
+                            "median": round(float(np.median(lat)), 3),
+                            "p99": round(float(np.percentile(lat, 99)), 3),
+                            "max": round(float(lat.max()), 3),
+                        },
+                        "max_abs_error_deg": round(w["err"], 4),
+                        "watchdog_trips": w["diag"].get("watchdog_trips"),
+                        "rejected": w["diag"].get("rejected"),
+                    }
+                )
                 print(json.dumps(rows[-1]), file=sys.stderr, flush=True)
                 w["lat"], w["err"] = [], 0.0
                 next_row += args.every
@@ -161,8 +187,13 @@ def main(argv=None) -> int:
             run.wait(timeout=60)
         node.destroy_node()
         rclpy.try_shutdown()
-    result = {"command": " ".join(["bench/soak.py", *(argv or sys.argv[1:])]), "domain_id": domain,
-              "rig_run_exit": run.returncode, "end_summary": summarize(rows), "rows": rows}
+    result = {
+        "command": " ".join(["bench/soak.py", *(argv or sys.argv[1:])]),
+        "domain_id": domain,
+        "rig_run_exit": run.returncode,
+        "end_summary": summarize(rows),
+        "rows": rows,
+    }
     try:
         result["summary"] = json.loads(out.strip().splitlines()[-1])
         result["summary"].pop("analysis", None)

@@ -43,14 +43,20 @@ class LawId(IntEnum):
 class GainRow(IntEnum):
     """Rows of the kernel's gain array ``K``, shape (3, n) (unused rows zero)."""
 
-    KP = 0     # Kp: N·m/deg (pd), N·m (he, psi)
-    KV = 1     # Kv: N·m·s/deg (pd), N·m (he, psi)
+    KP = 0  # Kp: N·m/deg (pd), N·m (he, psi)
+    KV = 1  # Kv: N·m·s/deg (pd), N·m (he, psi)
     ALPHA = 2  # α [s/deg] (he)
 
 
 #: law name → (law id, λ [1/deg]).
-LAW_IDS = {"pd": (LawId.PD, 0.0), "pd_nocomp": (LawId.PD_NOCOMP, 0.0), "he1": (LawId.HE, 1.0),
-           "he2": (LawId.HE, 2.0), "he3": (LawId.HE, 3.0), "psi": (LawId.PSI, 0.0)}
+LAW_IDS = {
+    "pd": (LawId.PD, 0.0),
+    "pd_nocomp": (LawId.PD_NOCOMP, 0.0),
+    "he1": (LawId.HE, 1.0),
+    "he2": (LawId.HE, 2.0),
+    "he3": (LawId.HE, 3.0),
+    "psi": (LawId.PSI, 0.0),
+}
 LAWS = tuple(LAW_IDS)
 #: λ [1/deg] of each HE law.
 HE_LAMBDA_PER_DEG = {law: lam for law, (law_id, lam) in LAW_IDS.items() if law_id == LawId.HE}
@@ -64,8 +70,13 @@ GAIN_KEYS = {
     "psi": ("psi", ("kp_nm", "kv_nm")),
 }
 #: gain name → its row of ``K``.
-GAIN_ROWS = {"kp_nm_per_deg": GainRow.KP, "kv_nms_per_deg": GainRow.KV, "kp_nm": GainRow.KP,
-             "kv_nm": GainRow.KV, "alpha_s_per_deg": GainRow.ALPHA}
+GAIN_ROWS = {
+    "kp_nm_per_deg": GainRow.KP,
+    "kv_nms_per_deg": GainRow.KV,
+    "kp_nm": GainRow.KP,
+    "kv_nm": GainRow.KV,
+    "alpha_s_per_deg": GainRow.ALPHA,
+}
 
 DEG_PER_RAD = 180.0 / math.pi
 #: Beyond this |x|, f(x) = ±1 and ψ(x) = ±√2 to double precision.
@@ -129,8 +140,9 @@ def regulate(law, lam, K, target, limit, gkind, gcoef, q, qd, tau_out, raw_out):
         if law == LawId.PD or law == LawId.PD_NOCOMP:
             raw_out[i] = K[GainRow.KP, i] * (e * DEG_PER_RAD) - K[GainRow.KV, i] * (v * DEG_PER_RAD)
         elif law == LawId.HE:
-            raw_out[i] = (K[GainRow.KP, i] * he_f(lam * e * DEG_PER_RAD)
-                          - K[GainRow.KV, i] * he_f(K[GainRow.ALPHA, i] * v * DEG_PER_RAD))
+            raw_out[i] = K[GainRow.KP, i] * he_f(lam * e * DEG_PER_RAD) - K[GainRow.KV, i] * he_f(
+                K[GainRow.ALPHA, i] * v * DEG_PER_RAD
+            )
         else:
             raw_out[i] = K[GainRow.KP, i] * psi(e) - K[GainRow.KV, i] * psi(v)
     if law != LawId.PD_NOCOMP:
@@ -173,8 +185,15 @@ class Regulator:
         for key in GAIN_KEYS[law][1]:
             K[GAIN_ROWS[key]] = self.gains[key]
         #: The arguments of :func:`regulate` before the state (the batch engine's loop passes them too).
-        self.kernel_args = (int(law_id), float(lam), K, self.target_rad, self.torque_limit_nm, int(gravity.kind),
-                            gravity.kernel_coefficients())
+        self.kernel_args = (
+            int(law_id),
+            float(lam),
+            K,
+            self.target_rad,
+            self.torque_limit_nm,
+            int(gravity.kind),
+            gravity.kernel_coefficients(),
+        )
 
     def warm(self) -> None:
         """Load the compiled kernel now (one command at the target), not at the first sample."""
@@ -184,6 +203,11 @@ class Regulator:
         """(τ saturated, τ_raw), each shape (n,) [N·m], by :func:`regulate`."""
         n = len(self.target_rad)
         tau, raw = np.empty(n), np.empty(n)
-        regulate(*self.kernel_args, np.ascontiguousarray(q_rad, dtype=np.float64),
-                 np.ascontiguousarray(qd_rad_per_s, dtype=np.float64), tau, raw)
+        regulate(
+            *self.kernel_args,
+            np.ascontiguousarray(q_rad, dtype=np.float64),
+            np.ascontiguousarray(qd_rad_per_s, dtype=np.float64),
+            tau,
+            raw,
+        )
         return tau, raw

@@ -55,8 +55,9 @@ class ControllerNode(Node):
             raise ConfigError("parameters of " + self.get_fully_qualified_name(), name, problem)
         self.regulator = regulator(values, self.robot)
         self.regulator.warm()
-        self.settings = LiveParameters(self, TABLE, self.robot, values,
-                                       check=lambda proposed: check(proposed, self.robot), apply=self._apply)
+        self.settings = LiveParameters(
+            self, TABLE, self.robot, values, check=lambda proposed: check(proposed, self.robot), apply=self._apply
+        )
 
         self.pub_torque = self.create_publisher(Float64MultiArray, contract.CONTROLLER_TORQUE, qos)
         self.pub_raw = self.create_publisher(Float64MultiArray, contract.CONTROLLER_TORQUE_RAW, qos)
@@ -73,8 +74,7 @@ class ControllerNode(Node):
             self.create_timer(self.robot["sample_period_s"], self._on_timer)
         # Realtime: the period error of the state callback (the law's beat), measured in the node.
         self.meter = None if self.lockstep else PeriodMeter(self.robot["sample_period_s"], "state callback")
-        self.diagnostics = Diagnostics(self, f"{contract.CONTROLLER_NODE}: state input", self._report,
-                                       meter=self.meter)
+        self.diagnostics = Diagnostics(self, f"{contract.CONTROLLER_NODE}: state input", self._report, meter=self.meter)
         self._publish_status()
 
     def _on_state(self, msg):
@@ -100,8 +100,11 @@ class ControllerNode(Node):
         reported (ERROR on /diagnostics); every tick without one after that counts as a
         withheld command (the controller never re-sends a command from an old state)."""
         if self.watchdog.tick():
-            self.get_logger().error(f"state stale for {self.watchdog.since} samples: withholding commands; "
-                                    f"{self.watchdog.trips} times so far", throttle_duration_sec=1.0)
+            self.get_logger().error(
+                f"state stale for {self.watchdog.since} samples: withholding commands; "
+                f"{self.watchdog.trips} times so far",
+                throttle_duration_sec=1.0,
+            )
         if self.watchdog.tripped:
             self.withheld += 1
 
@@ -110,8 +113,7 @@ class ControllerNode(Node):
         if self.watchdog.tripped:
             return 2, f"state stale for {self.watchdog.since} samples: commands withheld", values
         if self.rejections.total:
-            return 1, f"{self.rejections.total} malformed states dropped (last: {self.rejections.last_reason})", \
-                values
+            return 1, f"{self.rejections.total} malformed states dropped (last: {self.rejections.last_reason})", values
         return 0, "ok", values
 
     def _on_tick(self):

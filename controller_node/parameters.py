@@ -22,8 +22,13 @@ _GAIN_TEXT = {
     "kv_nm": ("N·m", "Kv: the level at which the damping term saturates"),
     "alpha_s_per_deg": ("s/deg", "α: the velocity scale of the damping term"),
 }
-_GROUP_TEXT = {"pd": "PD (Table V):", "he1": "HE1 (Tables II–IV):", "he2": "HE2 (Tables II–IV):",
-               "he3": "HE3 (Tables II–IV):", "psi": "ψ (paper 000, arguments in rad):"}
+_GROUP_TEXT = {
+    "pd": "PD (Table V):",
+    "he1": "HE1 (Tables II–IV):",
+    "he2": "HE2 (Tables II–IV):",
+    "he3": "HE3 (Tables II–IV):",
+    "psi": "ψ (paper 000, arguments in rad):",
+}
 
 
 def gain_parameters(law: str) -> dict:
@@ -49,22 +54,41 @@ GAIN_PARAMETERS = tuple(sorted({name for law in LAWS for name in gain_parameters
 def _gain_row(name: str) -> Param:
     group, key = name.split(".")
     units, text = _GAIN_TEXT[key]
-    return Param(name, "double_array", 0.0, f"{_GROUP_TEXT[group]} {text}", units=units, min=0.0,
-                 runtime=True, size="joints")
+    return Param(
+        name, "double_array", 0.0, f"{_GROUP_TEXT[group]} {text}", units=units, min=0.0, runtime=True, size="joints"
+    )
 
 
-TABLE = Table(NODE, (
-    *COMMON_FIRST,
-    Param("law", "string", "he1", "control law; applies at the next sample", choices=LAWS, runtime=True),
-    Param("target_deg", "double_array", 0.0, "q_d, the regulation target", units="deg", runtime=True,
-          size="joints", range_doc_text="the joint travel of the robot file"),
-    *(_gain_row(name) for name in GAIN_PARAMETERS),
-    Param("max_position_rad", "double", 1e4, "drop states with |q| beyond this", units="rad", min=0.0, max=1e9),
-    Param("max_speed_rad_s", "double", 1e3, "drop states with |q̇| beyond this", units="rad/s", min=0.0, max=1e9),
-    Param("state_timeout_samples", "int", 20, "realtime: withhold commands when the state is older than this "
-          "many samples (0: off)", units="samples", min=0, max=1_000_000),
-    *COMMON_LAST,
-))
+TABLE = Table(
+    NODE,
+    (
+        *COMMON_FIRST,
+        Param("law", "string", "he1", "control law; applies at the next sample", choices=LAWS, runtime=True),
+        Param(
+            "target_deg",
+            "double_array",
+            0.0,
+            "q_d, the regulation target",
+            units="deg",
+            runtime=True,
+            size="joints",
+            range_doc_text="the joint travel of the robot file",
+        ),
+        *(_gain_row(name) for name in GAIN_PARAMETERS),
+        Param("max_position_rad", "double", 1e4, "drop states with |q| beyond this", units="rad", min=0.0, max=1e9),
+        Param("max_speed_rad_s", "double", 1e3, "drop states with |q̇| beyond this", units="rad/s", min=0.0, max=1e9),
+        Param(
+            "state_timeout_samples",
+            "int",
+            20,
+            "realtime: withhold commands when the state is older than this many samples (0: off)",
+            units="samples",
+            min=0,
+            max=1_000_000,
+        ),
+        *COMMON_LAST,
+    ),
+)
 
 #: The parameters :func:`controller_node.settings.check` reads (the settings of the law).
 SETTINGS = ("law", "target_deg", *GAIN_PARAMETERS)

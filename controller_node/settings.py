@@ -46,8 +46,11 @@ def check(values: dict, robot: dict):
 def regulator(values: dict, robot: dict) -> Regulator:
     """The :class:`Regulator` that ``values`` describe (call :func:`check` first)."""
     return Regulator(
-        values["law"], gains_of(values), np.radians(np.asarray(values["target_deg"], dtype=float)),
-        robot["torque_limit_nm"], nominal_gravity(robot),
+        values["law"],
+        gains_of(values),
+        np.radians(np.asarray(values["target_deg"], dtype=float)),
+        robot["torque_limit_nm"],
+        nominal_gravity(robot),
     )
 
 

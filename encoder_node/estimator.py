@@ -101,7 +101,8 @@ class BackwardDifference:
         if c.shape != (self.n,):
             raise ValueError(f"expected {self.n} counts, got shape {c.shape}")
         q, v = np.empty(self.n), np.empty(self.n)
-        estimate(np.ascontiguousarray(c), self._last, self._unwrapped, self._first, self.rad_per_count,
-                 self.period_s, q, v)
+        estimate(
+            np.ascontiguousarray(c), self._last, self._unwrapped, self._first, self.rad_per_count, self.period_s, q, v
+        )
         self._first = False
         return q, v

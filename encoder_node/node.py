@@ -41,14 +41,16 @@ class EncoderNode(Node):
         self.out = HoldUntilMatched(self, self.pub, 1 + observers) if self.lockstep else self.pub
         self.k = 0
         speed = values["max_speed_rad_s"]
-        self.max_jump = np.asarray(robot["counts_per_rev"], dtype=float) * speed * robot["sample_period_s"] \
-            / (2 * math.pi) if speed > 0 else None
+        self.max_jump = (
+            np.asarray(robot["counts_per_rev"], dtype=float) * speed * robot["sample_period_s"] / (2 * math.pi)
+            if speed > 0
+            else None
+        )
         self.previous, self.missed = None, 0
         self.rejections = Rejections()
         # Realtime: the period error of the counts callback, measured in the node (rig/base/timing.py).
         self.meter = None if self.lockstep else PeriodMeter(robot["sample_period_s"], "counts callback")
-        self.diagnostics = Diagnostics(self, f"{contract.ESTIMATOR_NODE}: counts input", self._report,
-                                       meter=self.meter)
+        self.diagnostics = Diagnostics(self, f"{contract.ESTIMATOR_NODE}: counts input", self._report, meter=self.meter)
         self.create_subscription(Int32MultiArray, contract.ENCODER_COUNTS, self._on_counts, qos)
         self.enc = cdr.JointStateEncoder(robot["joint_names"], (self.n, self.n, 0))  # rig/base/cdr.py
 

@@ -6,9 +6,19 @@ from rig.base.params import COMMON_FIRST, COMMON_LAST, Param, Table
 
 NODE = "encoder_node"
 
-TABLE = Table(NODE, (
-    *COMMON_FIRST,
-    Param("max_speed_rad_s", "double", 100.0, "drop readings implying a faster joint than this (0: off)",
-          units="rad/s", min=0.0, max=1e6),
-    *COMMON_LAST,
-))
+TABLE = Table(
+    NODE,
+    (
+        *COMMON_FIRST,
+        Param(
+            "max_speed_rad_s",
+            "double",
+            100.0,
+            "drop readings implying a faster joint than this (0: off)",
+            units="rad/s",
+            min=0.0,
+            max=1e6,
+        ),
+        *COMMON_LAST,
+    ),
+)

@@ -79,8 +79,9 @@ class _Model:
     def constrained_dynamics(self, q, qd, u, stuck):
         """q̈ with q̈_i = 0 for the ``stuck`` joints (bool, shape (n,)), the free ones solving their block of M."""
         out = np.empty(self.n)
-        rigid_body.constrained_dynamics(self.kind, self.kernel_constants(), _f64(q), _f64(qd), _f64(u),
-                                        np.asarray(stuck, dtype=np.bool_), out)
+        rigid_body.constrained_dynamics(
+            self.kind, self.kernel_constants(), _f64(q), _f64(qd), _f64(u), np.asarray(stuck, dtype=np.bool_), out
+        )
         return out
 
 
@@ -118,7 +119,12 @@ class Buap3DofParams:
         lc2 = (float(gravity_nm[0]) / g0 - m3 * l2) / m2
         lc3 = float(gravity_nm[1]) / (g0 * m3)
         return cls(
-            l2_m=l2, l3_m=float(physical["l3_m"]), m2_kg=m2, m3_kg=m3, lc2_m=lc2, lc3_m=lc3,
+            l2_m=l2,
+            l3_m=float(physical["l3_m"]),
+            m2_kg=m2,
+            m3_kg=m3,
+            lc2_m=lc2,
+            lc3_m=lc3,
             I1_kgm2=float(physical["I1_kgm2"]),
             I2_kgm2=tuple(float(v) for v in physical["I2_kgm2"]),
             I3_kgm2=tuple(float(v) for v in physical["I3_kgm2"]),
@@ -152,8 +158,14 @@ class Buap3Dof(_Model):
         C = BuapConstant
         # The constant groups of the closed forms (docs/model.md §1), by name.
         self._inertial = {
-            C.I1: p.I1_kgm2, C.A2: I2x + m2 * lc2 * lc2, C.I2Z: I2z, C.I3X: I3x, C.I3Z: I3z,
-            C.M3: m3, C.L2: l2, C.LC3: lc3,
+            C.I1: p.I1_kgm2,
+            C.A2: I2x + m2 * lc2 * lc2,
+            C.I2Z: I2z,
+            C.I3X: I3x,
+            C.I3Z: I3z,
+            C.M3: m3,
+            C.L2: l2,
+            C.LC3: lc3,
             C.M22: I2y + m2 * lc2 * lc2 + I3y + m3 * (l2 * l2 + lc3 * lc3),
             C.M33: I3y + m3 * lc3 * lc3,
             C.BETA: m3 * l2 * lc3,
@@ -186,9 +198,16 @@ class Sanchez2DofParams:
     def from_physical(cls, physical: dict) -> Sanchez2DofParams:
         f = {k: float(v) for k, v in physical.items()}
         return cls(
-            m1_kg=f["m1_kg"], m2_kg=f["m2_kg"], I1_kgm2=f["I1_kgm2"], I2_kgm2=f["I2_kgm2"],
-            l1_m=f["l1_m"], l2_m=f["l2_m"], lc1_m=f["lc1_m"], lc2_m=f["lc2_m"],
-            alpha_rad=math.radians(f["alpha_deg"]), beta_rad=math.radians(f["beta_deg"]),
+            m1_kg=f["m1_kg"],
+            m2_kg=f["m2_kg"],
+            I1_kgm2=f["I1_kgm2"],
+            I2_kgm2=f["I2_kgm2"],
+            l1_m=f["l1_m"],
+            l2_m=f["l2_m"],
+            lc1_m=f["lc1_m"],
+            lc2_m=f["lc2_m"],
+            alpha_rad=math.radians(f["alpha_deg"]),
+            beta_rad=math.radians(f["beta_deg"]),
             g0_m_per_s2=f["g0_m_per_s2"],
         )
 
@@ -216,11 +235,11 @@ class Sanchez2Dof(_Model):
         self.params = p
         sb = math.sin(p.beta_rad)
         a = p.l1_m * math.cos(p.alpha_rad) - p.lc2_m * math.cos(p.beta_rad)
-        B = p.m2_kg * p.lc2_m ** 2 * sb * sb
+        B = p.m2_kg * p.lc2_m**2 * sb * sb
         C = SanchezConstant
         # The constant groups of the closed forms (docs/model.md §3), by name.
         self._inertial = {
-            C.M11: p.I1_kgm2 + p.m1_kg * (p.lc1_m * math.cos(p.alpha_rad)) ** 2 + p.m2_kg * a ** 2,
+            C.M11: p.I1_kgm2 + p.m1_kg * (p.lc1_m * math.cos(p.alpha_rad)) ** 2 + p.m2_kg * a**2,
             C.B: B,
             C.K12: p.m2_kg * p.lc2_m * a * sb,
             C.M22: p.I2_kgm2 + B,

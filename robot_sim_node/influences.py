@@ -66,8 +66,9 @@ class Draws:
     def friction(self, base: Friction) -> Friction:
         """``base`` with Fv, Fc, Fs scaled by the per-joint factors."""
         f = self.friction_factors
-        return Friction(base.viscous_nms_per_rad * f, base.coulomb_nm * f, base.static_nm * f,
-                        base.stribeck_velocity_rad_per_s)
+        return Friction(
+            base.viscous_nms_per_rad * f, base.coulomb_nm * f, base.static_nm * f, base.stribeck_velocity_rad_per_s
+        )
 
     def noisy_command(self, tau_nm):
         """The command as the drive sees it: τ + noise (one draw per call = per sample)."""
@@ -76,8 +77,14 @@ class Draws:
         return tau_nm + self.noise_rng.standard_normal(len(self.noise_sd_nm)) * self.noise_sd_nm
 
 
-def draw(seed: int, counts_per_rev, torque_limit_nm, q0_dither_counts: float = 0.0,
-         friction_variation: float = 0.0, torque_noise_frac: float = 0.0) -> Draws:
+def draw(
+    seed: int,
+    counts_per_rev,
+    torque_limit_nm,
+    q0_dither_counts: float = 0.0,
+    friction_variation: float = 0.0,
+    torque_noise_frac: float = 0.0,
+) -> Draws:
     """Draw one run's influences from ``seed`` (see the module docstring).
 
     Parameters

@@ -76,8 +76,14 @@ class RobotSimNode(Node):
         sizes = {name: values[name] for name in influences.NAMES}
         self.draws = influences.draw(values["seed"], robot["counts_per_rev"], robot["torque_limit_nm"], **sizes)
         friction = self.draws.friction(Friction.from_dict(robot["friction"], values["friction_scale"]))
-        self.plant = Plant(model, friction, robot["torque_limit_nm"], robot["sample_period_s"], values["substeps"],
-                           q0_rad=self.draws.q0_rad)
+        self.plant = Plant(
+            model,
+            friction,
+            robot["torque_limit_nm"],
+            robot["sample_period_s"],
+            values["substeps"],
+            q0_rad=self.draws.q0_rad,
+        )
         self.plant.warm()
         self.command = np.zeros(robot["n"])
         self.command_bound = values["command_limit_factor"] * np.asarray(robot["torque_limit_nm"], dtype=float)
@@ -100,10 +106,10 @@ class RobotSimNode(Node):
         self.msg_clock = Clock()
         # Realtime: the timer's own period error, measured in the node (rig/base/timing.py).
         self.meter = PeriodMeter(robot["sample_period_s"], "timer") if self.mode == "realtime" else None
-        self.diagnostics = Diagnostics(self, f"{contract.PLANT_NODE}: command input", self._report,
-                                       meter=self.meter)
-        self._source_timer = self.create_timer(0.1, lambda: self.strict and self._check_sources(),
-                                               clock=RclClock(clock_type=ClockType.STEADY_TIME))
+        self.diagnostics = Diagnostics(self, f"{contract.PLANT_NODE}: command input", self._report, meter=self.meter)
+        self._source_timer = self.create_timer(
+            0.1, lambda: self.strict and self._check_sources(), clock=RclClock(clock_type=ClockType.STEADY_TIME)
+        )
         if self.mode == "realtime":
             self.create_timer(robot["sample_period_s"], self._on_tick)
         else:
@@ -126,8 +132,10 @@ class RobotSimNode(Node):
     def _command_writers(self):
         """(node, endpoint GID as hex) of every writer on the command topic, sorted."""
         topic = self.sub_command.topic_name
-        return sorted((f"{i.node_namespace.rstrip('/')}/{i.node_name}", bytes(i.endpoint_gid).hex())
-                      for i in self.get_publishers_info_by_topic(topic))
+        return sorted(
+            (f"{i.node_namespace.rstrip('/')}/{i.node_name}", bytes(i.endpoint_gid).hex())
+            for i in self.get_publishers_info_by_topic(topic)
+        )
 
     def _command_publishers(self):
         return [name for name, _ in self._command_writers()]
@@ -154,7 +162,10 @@ class RobotSimNode(Node):
             if self._pinned_gid is None:
                 self._pinned_gid = gid
             elif gid != self._pinned_gid:
-                ok, problem = False, f"the writer of {owner} changed (GID {gid[:16]}… is not the pinned {self._pinned_gid[:16]}…)"
+                ok, problem = (
+                    False,
+                    f"the writer of {owner} changed (GID {gid[:16]}… is not the pinned {self._pinned_gid[:16]}…)",
+                )
         self._sources_ok, self._source_problem = ok, problem
 
     def _on_command(self, msg):
@@ -186,7 +197,9 @@ class RobotSimNode(Node):
         if self.watchdog.tick():
             self.get_logger().error(
                 f"no valid command for {self.watchdog.since} samples: drives disabled (zero torque); "
-                f"{self.watchdog.trips} trips so far", throttle_duration_sec=1.0)
+                f"{self.watchdog.trips} trips so far",
+                throttle_duration_sec=1.0,
+            )
         command = self.command * 0.0 if self.watchdog.tripped else self.command
         if self._may_step():
             self.plant.step(self.draws.noisy_command(command))
@@ -198,26 +211,41 @@ class RobotSimNode(Node):
         if len(pubs) > 1 and len(pubs) != self._publishers_seen:
             self.get_logger().warning(f"{len(pubs)} publishers on {topic}: {', '.join(pubs)}")
         self._publishers_seen = len(pubs)
-        values = {"command_topic": topic, "command_publishers": len(pubs),
-                  "command_publisher_nodes": " ".join(pubs), "drive_enabled": self.enabled,
-                  "strict_command_source": self.strict, "strict_pinned_gid": self._pinned_gid or "",
-                  **self.rejections.values(), **self.watchdog.values()}
+        values = {
+            "command_topic": topic,
+            "command_publishers": len(pubs),
+            "command_publisher_nodes": " ".join(pubs),
+            "drive_enabled": self.enabled,
+            "strict_command_source": self.strict,
+            "strict_pinned_gid": self._pinned_gid or "",
+            **self.rejections.values(),
+            **self.watchdog.values(),
+        }
         if self.watchdog.tripped:
             extra = f"; {len(pubs)} publishers on {topic}: {' '.join(pubs)}" if len(pubs) > 1 else ""
             if self.strict and self._source_problem.startswith("the writer"):
                 extra += f"; {self._source_problem}"
-            return 2, f"no valid command for {self.watchdog.since} samples: drives disabled (zero torque){extra}", \
-                values
+            return (
+                2,
+                f"no valid command for {self.watchdog.since} samples: drives disabled (zero torque){extra}",
+                values,
+            )
         if len(pubs) > 1 or (self.strict and pubs and pubs != [self._owner]):
             what = "refused (strict)" if self.strict else "accepted"
-            return 1, f"{len(pubs)} publishers on the command topic {topic}: {' '.join(pubs)}; commands {what}", \
-                values
+            return 1, f"{len(pubs)} publishers on the command topic {topic}: {' '.join(pubs)}; commands {what}", values
         if self.strict and self._source_problem.startswith("the writer"):
-            return 1, f"{self._source_problem}: commands refused (strict); set strict_command_source again " \
-                      "to accept the new writer", values
+            return (
+                1,
+                f"{self._source_problem}: commands refused (strict); set strict_command_source again "
+                "to accept the new writer",
+                values,
+            )
         if self.rejections.total:
-            return 1, f"{self.rejections.total} malformed commands dropped (last: {self.rejections.last_reason})", \
-                values
+            return (
+                1,
+                f"{self.rejections.total} malformed commands dropped (last: {self.rejections.last_reason})",
+                values,
+            )
         return 0, "ok", values
 
     def _publish_sample(self):
@@ -230,10 +258,13 @@ class RobotSimNode(Node):
         self.pub_counts.publish(self.enc_counts.encode(quantize(p.q, self.robot["counts_per_rev"]).tolist()))
 
     def _lockstep_start(self):
-        if self.enabled and self.pub_counts.get_subscription_count() >= 1 + self.observers \
-                and self.pub_truth.get_subscription_count() >= self.observers \
-                and self.pub_clock.get_subscription_count() >= self.observers \
-                and self.sub_command.get_publisher_count() >= 1:
+        if (
+            self.enabled
+            and self.pub_counts.get_subscription_count() >= 1 + self.observers
+            and self.pub_truth.get_subscription_count() >= self.observers
+            and self.pub_clock.get_subscription_count() >= self.observers
+            and self.sub_command.get_publisher_count() >= 1
+        ):
             self._start_timer.cancel()
             self.started = True
             self._wall0 = time.monotonic()
@@ -249,6 +280,7 @@ class RobotSimNode(Node):
             self._pace.cancel()
             self.destroy_timer(self._pace)
             self._publish_sample()
+
         self._pace = self.create_timer(delay, fire, clock=self._wall)
 
     @staticmethod

@@ -33,8 +33,16 @@ class Plant:
         Initial state (default: at rest at home).
     """
 
-    def __init__(self, model, friction: Friction, torque_limit_nm, dt_s: float, substeps: int = 5,
-                 q0_rad=None, qd0_rad_per_s=None):
+    def __init__(
+        self,
+        model,
+        friction: Friction,
+        torque_limit_nm,
+        dt_s: float,
+        substeps: int = 5,
+        q0_rad=None,
+        qd0_rad_per_s=None,
+    ):
         n = model.n
         if substeps < 1:
             raise ValueError("substeps must be >= 1")
@@ -66,6 +74,16 @@ class Plant:
     def _advance(self, tau_cmd_nm):
         """(q, q̇, τ applied) one period after the current state; the state is left as it is."""
         q, qd, tau = self.q.copy(), self.qd.copy(), np.empty(self.model.n)
-        plant_step(self.model.kind, self.model.kernel_constants(), self.friction_rows, self.torque_limit_nm,
-                   self.dt_s, self.substeps, q, qd, np.ascontiguousarray(tau_cmd_nm, dtype=np.float64), tau)
+        plant_step(
+            self.model.kind,
+            self.model.kernel_constants(),
+            self.friction_rows,
+            self.torque_limit_nm,
+            self.dt_s,
+            self.substeps,
+            q,
+            qd,
+            np.ascontiguousarray(tau_cmd_nm, dtype=np.float64),
+            tau,
+        )
         return q, qd, tau

@@ -29,19 +29,19 @@ from rig.base.jit import jit, jit_noalloc
 class BuapConstant(IntEnum):
     """Layout of the 3-DOF arm's constants vector (docs/model.md §1; SI units)."""
 
-    I1 = 0          # I1 [kg·m²]
-    A2 = 1          # I2x + m2 lc2², the factor of s2² in M11
-    I2Z = 2         # I2z
-    I3X = 3         # I3x
-    I3Z = 4         # I3z
-    M3 = 5          # m3 [kg]
-    L2 = 6          # l2 [m]
-    LC3 = 7         # lc3 [m]
-    M22 = 8         # constant part of M22: I2y + m2 lc2² + I3y + m3 (l2² + lc3²)
-    M33 = 9         # M33 = I3y + m3 lc3², also the constant part of M23
-    BETA = 10       # β = m3 l2 lc3
-    H2A = 11        # I2x − I2z + m2 lc2² + m3 l2², the factor of s2 c2 in h2
-    H3A = 12        # I3x − I3z + m3 lc3², the factor of s23 c23 in h2 and h3
+    I1 = 0  # I1 [kg·m²]
+    A2 = 1  # I2x + m2 lc2², the factor of s2² in M11
+    I2Z = 2  # I2z
+    I3X = 3  # I3x
+    I3Z = 4  # I3z
+    M3 = 5  # m3 [kg]
+    L2 = 6  # l2 [m]
+    LC3 = 7  # lc3 [m]
+    M22 = 8  # constant part of M22: I2y + m2 lc2² + I3y + m3 (l2² + lc3²)
+    M33 = 9  # M33 = I3y + m3 lc3², also the constant part of M23
+    BETA = 10  # β = m3 l2 lc3
+    H2A = 11  # I2x − I2z + m2 lc2² + m3 l2², the factor of s2 c2 in h2
+    H3A = 12  # I3x − I3z + m3 lc3², the factor of s23 c23 in h2 and h3
     GRAVITY_A = 13  # a of g2 = a s2 + b s23 [N·m]
     GRAVITY_B = 14  # b [N·m]
 
@@ -49,10 +49,10 @@ class BuapConstant(IntEnum):
 class SanchezConstant(IntEnum):
     """Layout of the 2-DOF robot's constants vector (docs/model.md §3; SI units)."""
 
-    M11 = 0        # I1 + m1 lc1² cos² α + m2 a², the constant part of m11
-    B = 1          # B = m2 lc2² sin² β
-    K12 = 2        # m2 lc2 a sin β: m12 = k12 c2
-    M22 = 3        # m22 = I2 + B
+    M11 = 0  # I1 + m1 lc1² cos² α + m2 a², the constant part of m11
+    B = 1  # B = m2 lc2² sin² β
+    K12 = 2  # m2 lc2 a sin β: m12 = k12 c2
+    M22 = 3  # m22 = I2 + B
     GRAVITY_C = 4  # c of g2 = c s2 [N·m]
 
 
@@ -88,8 +88,14 @@ def _buap(c, q, qd):
     d3 = qd[2]
     b = c[BuapConstant.BETA]
     r = c[BuapConstant.L2] * s2 + c[BuapConstant.LC3] * s23
-    m11 = (c[BuapConstant.I1] + c[BuapConstant.A2] * s2 * s2 + c[BuapConstant.I2Z] * c2 * c2
-           + c[BuapConstant.I3X] * s23 * s23 + c[BuapConstant.I3Z] * c23 * c23 + c[BuapConstant.M3] * r * r)
+    m11 = (
+        c[BuapConstant.I1]
+        + c[BuapConstant.A2] * s2 * s2
+        + c[BuapConstant.I2Z] * c2 * c2
+        + c[BuapConstant.I3X] * s23 * s23
+        + c[BuapConstant.I3Z] * c23 * c23
+        + c[BuapConstant.M3] * r * r
+    )
     m22 = c[BuapConstant.M22] + 2.0 * b * c3
     m23 = c[BuapConstant.M33] + b * c3
     h2 = c[BuapConstant.H2A] * s2 * c2 + c[BuapConstant.H3A] * s23 * c23 + b * s223

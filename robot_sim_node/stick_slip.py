@@ -74,7 +74,7 @@ def _mode(kind, c, fr, q, qd, tau, stuck, direction, work, A, free):
             any_stuck = True
     if not any_stuck:
         return
-    M = work[_M0:_M0 + n, :]
+    M = work[_M0 : _M0 + n, :]
     bias = work[_BASE]
     mass_and_bias(kind, c, q, qd, M, bias)
     base = bias  # base = τ − bias, in place
@@ -169,9 +169,9 @@ def _locate_crossing(kind, c, fr, q, qd, tau, h, stuck, direction, j, qd_j_end, 
     """
     d = direction[j]
     lo = 0.0
-    f_lo = qd[j] * d          # > 0: still moving in the frozen direction
+    f_lo = qd[j] * d  # > 0: still moving in the frozen direction
     hi = h
-    f_hi = qd_j_end * d       # <= 0: crossed
+    f_hi = qd_j_end * d  # <= 0: crossed
     t = t_guess
     _rk4(kind, c, fr, q, qd, tau, t, stuck, direction, q1, qd1, work)
     tol = CROSSING_TOLERANCE * f_lo
@@ -202,7 +202,7 @@ def _project(kind, c, q, qd, constrained, work, A, free):
     energy metric; equal to Δq̇ = −M⁻¹ Jᵀ (J M⁻¹ Jᵀ)⁻¹ J q̇). Kinetic energy never rises.
     """
     n = q.shape[0]
-    M = work[_M0:_M0 + n, :]
+    M = work[_M0 : _M0 + n, :]
     bias = work[_BASE]
     mass_and_bias(kind, c, q, qd, M, bias)
     rhs = work[_RHS]
@@ -251,8 +251,23 @@ def _substep(kind, c, fr, q, qd, tau, h, work, stuck, direction, crossed, constr
                 if not has_nan:
                     frac = min(max(tmin, 0.0), 1.0)
                     if 1e-6 < frac < 1.0 - 1e-9:
-                        taken = _locate_crossing(kind, c, fr, q, qd, tau, remaining, stuck, direction, j,
-                                                 qd1[j], frac * remaining, q1, qd1, work)
+                        taken = _locate_crossing(
+                            kind,
+                            c,
+                            fr,
+                            q,
+                            qd,
+                            tau,
+                            remaining,
+                            stuck,
+                            direction,
+                            j,
+                            qd1[j],
+                            frac * remaining,
+                            q1,
+                            qd1,
+                            work,
+                        )
                         for i in range(n):
                             crossed[i] = direction[i] != 0.0 and qd1[i] * direction[i] <= 0.0
                         crossed[j] = True
@@ -291,8 +306,20 @@ def plant_step(kind, c, fr, limit, dt, substeps, q, qd, tau_cmd, tau_applied):
     """
     n = q.shape[0]
     saturate(tau_cmd, limit, tau_applied)
-    _plant_step(kind, c, fr, dt, substeps, q, qd, tau_applied, np.empty((ROWS, n)),
-                np.zeros((FLAG_ROWS, n), dtype=np.bool_), np.empty((n, n + 1)), np.empty(n, dtype=np.int64))
+    _plant_step(
+        kind,
+        c,
+        fr,
+        dt,
+        substeps,
+        q,
+        qd,
+        tau_applied,
+        np.empty((ROWS, n)),
+        np.zeros((FLAG_ROWS, n), dtype=np.bool_),
+        np.empty((n, n + 1)),
+        np.empty(n, dtype=np.int64),
+    )
 
 
 @jit_noalloc

@@ -152,8 +152,9 @@ def urdf_from_robot(robot: dict, velocity_limit_rad_per_s: float = VELOCITY_LIMI
     upper = [math.radians(float(v)) for v in robot["position_max_deg"]]
 
     def joint(i, parent, child, origin_z, axis):
-        return _revolute(names[i], parent, child, origin_z, axis, (lower[i], upper[i], effort[i],
-                                                                   velocity_limit_rad_per_s))
+        return _revolute(
+            names[i], parent, child, origin_z, axis, (lower[i], upper[i], effort[i], velocity_limit_rad_per_s)
+        )
 
     out = [
         *_header(p),

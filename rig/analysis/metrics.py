@@ -60,6 +60,7 @@ TIME_TOL_S = 1e-12
 # Sample times and window means
 # --------------------------------------------------------------------------------------
 
+
 def sample_times(times, n_samples: int) -> tuple[np.ndarray, float]:
     """(t_k (N,), the run's end [s]) of ``times`` (module docstring) for N samples."""
     if np.ndim(times) == 0:
@@ -134,8 +135,7 @@ def window_mean(y, times, t0_s: float, t1_s: float, rule: str = RIEMANN) -> np.n
     if rule == RIEMANN:
         sel = (t >= t0_s - TIME_TOL_S) & (t < min(t1_s, end_s) - TIME_TOL_S)
         if not sel.any():
-            raise ValueError(f"window [{t0_s:g}, {t1_s:g}) s holds no sample of a run over "
-                             f"[{t[0]:g}, {end_s:g}] s")
+            raise ValueError(f"window [{t0_s:g}, {t1_s:g}) s holds no sample of a run over [{t[0]:g}, {end_s:g}] s")
         return y[sel].mean(axis=0)
     if rule != TRAPEZOID:
         raise ValueError(f"rule must be one of {RULES}, not {rule!r}")
@@ -155,6 +155,7 @@ def tail_mean(y, times, tail_s: float = STEADY_TAIL_S, rule: str = RIEMANN) -> n
 # --------------------------------------------------------------------------------------
 # The paper's indices
 # --------------------------------------------------------------------------------------
+
 
 def l2_deg(error_deg, times, t0_s: float, t1_s: float, rule: str = RIEMANN) -> float:
     """L²[q̃] = sqrt( (1/(t1 − t0)) ∫_{t0}^{t1} ‖q̃‖² dt ) over the window [t0, t1) [deg].
@@ -189,6 +190,7 @@ def steady_error_deg(error_deg, times, tail_s: float = STEADY_TAIL_S, rule: str 
 def indices(error_deg, times) -> dict:
     """The paper's three indices of one run: L² 0–5 s, L² 4–5 s (None where the run does
     not reach the window), steady error [deg]. ``error_deg`` (N, n), ``times`` as :func:`l2_deg`."""
+
     def maybe(window_s):
         try:
             return l2_deg(error_deg, times, *window_s)
@@ -216,6 +218,7 @@ def relative_pct(value, reference):
 # --------------------------------------------------------------------------------------
 # The step response and the torques
 # --------------------------------------------------------------------------------------
+
 
 def settling_time_s(t_s, q_deg, q_final_deg) -> list:
     """Per joint, the time from t_0 after which q stays within the settling band of its final value.
@@ -291,19 +294,29 @@ def raw_limit_fraction(tau_raw_nm, limit_nm) -> np.ndarray:
 # The rig's timing and its estimator
 # --------------------------------------------------------------------------------------
 
+
 def period_stats_ms(times_ns) -> dict | None:
     """Statistics of the periods between successive times (M,) [ns], in ms; None under 2 times."""
     times_ns = np.asarray(times_ns, dtype=np.int64)
     if len(times_ns) < 2:
         return None
     d = np.diff(times_ns) / 1e6
-    return {"mean_ms": float(d.mean()), "std_ms": float(d.std()), "min_ms": float(d.min()),
-            "max_ms": float(d.max()), "p50_ms": float(np.percentile(d, 50)),
-            "p99_ms": float(np.percentile(d, 99)), "count": len(d)}
+    return {
+        "mean_ms": float(d.mean()),
+        "std_ms": float(d.std()),
+        "min_ms": float(d.min()),
+        "max_ms": float(d.max()),
+        "p50_ms": float(np.percentile(d, 50)),
+        "p99_ms": float(np.percentile(d, 99)),
+        "count": len(d),
+    }
 
 
 def error_stats(diff) -> dict:
     """rms, max |·| and mean per column of paired differences (P, n), e.g. estimated − true velocity."""
     diff = np.asarray(diff, dtype=float)
-    return {"rms": np.sqrt(np.mean(diff ** 2, axis=0)), "max_abs": np.max(np.abs(diff), axis=0),
-            "mean": diff.mean(axis=0)}
+    return {
+        "rms": np.sqrt(np.mean(diff**2, axis=0)),
+        "max_abs": np.max(np.abs(diff), axis=0),
+        "mean": diff.mean(axis=0),
+    }

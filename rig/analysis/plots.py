@@ -20,8 +20,15 @@ def _error_axis(ax, t, error_deg, j: int, name: str, info: dict) -> None:
     ax.plot(t, error_deg[:, j], lw=1.2)
     ax.axhline(0.0, color="0.6", lw=0.8)
     ax.set_ylabel(f"q̃{j + 1} [deg]")
-    ax.text(0.99, 0.92, f"{name}: steady {info['steady_error_deg'][j]:.4g} deg",
-            transform=ax.transAxes, ha="right", va="top", fontsize=8)
+    ax.text(
+        0.99,
+        0.92,
+        f"{name}: steady {info['steady_error_deg'][j]:.4g} deg",
+        transform=ax.transAxes,
+        ha="right",
+        va="top",
+        fontsize=8,
+    )
 
 
 def _torque_axis(ax, t, tau_nm, j: int, name: str, info: dict, limit_nm: float) -> None:
@@ -29,9 +36,15 @@ def _torque_axis(ax, t, tau_nm, j: int, name: str, info: dict, limit_nm: float) 
     for sign in (1, -1):
         ax.axhline(sign * limit_nm, color="0.5", lw=0.8, ls="--")
     ax.set_ylabel(f"τ{j + 1} [N·m]")
-    ax.text(0.99, 0.92, f"{name}: peak {info['peak_torque_nm'][j]:.3g} N·m, "
-            f"saturated {100 * info['saturation_fraction'][j]:.1f} %",
-            transform=ax.transAxes, ha="right", va="top", fontsize=8)
+    ax.text(
+        0.99,
+        0.92,
+        f"{name}: peak {info['peak_torque_nm'][j]:.3g} N·m, saturated {100 * info['saturation_fraction'][j]:.1f} %",
+        transform=ax.transAxes,
+        ha="right",
+        va="top",
+        fontsize=8,
+    )
 
 
 def _mark_switches(axes, switches) -> None:
@@ -39,8 +52,15 @@ def _mark_switches(axes, switches) -> None:
         for sw in switches:
             ax.axvline(sw["t_s"], color="C2", lw=0.9, ls=":")
     for sw in switches:
-        axes[0, 0].annotate(f"{sw['from']}→{sw['to']}", (sw["t_s"], 1.0), xycoords=("data", "axes fraction"),
-                            ha="left", va="bottom", fontsize=7, color="C2")
+        axes[0, 0].annotate(
+            f"{sw['from']}→{sw['to']}",
+            (sw["t_s"], 1.0),
+            xycoords=("data", "axes fraction"),
+            ha="left",
+            va="bottom",
+            fontsize=7,
+            color="C2",
+        )
 
 
 def _series_figures(plt, run: Run, mask, info: dict, title: str, path_stem: Path, switches=()) -> list:
@@ -79,8 +99,13 @@ def _index_bars(plt, run: Run, result: dict, path: Path) -> str:
         values = [result[key]] + ([s[key] for s in segs] if several else [])
         bars = ax.bar(x, values, 0.6, color=["C0"] + ["C1"] * (len(values) - 1))
         for bar in bars:
-            ax.annotate(f"{bar.get_height():.4g}", (bar.get_x() + bar.get_width() / 2, bar.get_height()),
-                        ha="center", va="bottom", fontsize=8)
+            ax.annotate(
+                f"{bar.get_height():.4g}",
+                (bar.get_x() + bar.get_width() / 2, bar.get_height()),
+                ha="center",
+                va="bottom",
+                fontsize=8,
+            )
         ax.set_xticks(x, labels)
         ax.set_ylabel("[deg]")
         ax.set_title(title, fontsize=9)
@@ -113,14 +138,16 @@ def write_plots(run: Run, result: dict, out_dir) -> list[str]:
     seg_ids = list(dict.fromkeys(int(s) for s in run.segment[inwin]))
     files = []
     if len(seg_ids) > 1:
-        files += _series_figures(plt, run, inwin, result, f"{name} — whole run: {result['law']}", out_dir / "run",
-                                 result["switches"])
+        files += _series_figures(
+            plt, run, inwin, result, f"{name} — whole run: {result['law']}", out_dir / "run", result["switches"]
+        )
     for seg in result["segments"]:
         if seg.get("samples", 0) < 2:
             continue
         k = seg["index"]
         title = f"{name} — segment {k}: {seg['law']}, q_d = {fmt_list(seg['target_deg'], '{:g}')} deg"
-        files += _series_figures(plt, run, (run.segment == seg_ids[k]) & inwin, seg, title,
-                                 out_dir / f"segment{k}_{seg['law']}")
+        files += _series_figures(
+            plt, run, (run.segment == seg_ids[k]) & inwin, seg, title, out_dir / f"segment{k}_{seg['law']}"
+        )
     files.append(_index_bars(plt, run, result, out_dir / "performance_index.png"))
     return files

@@ -19,23 +19,28 @@ def fmt_list(values, spec: str = "{:.4g}") -> str:
 
 
 def _period_lines(sample_period: dict) -> list:
-    return [f"period {key}: mean {st['mean_ms']:.4f} ms, std {st['std_ms']:.4f}, "
-            f"min {st['min_ms']:.3f}, max {st['max_ms']:.3f}, p99 {st['p99_ms']:.3f}"
-            for key, st in sample_period.items() if isinstance(st, dict)]
+    return [
+        f"period {key}: mean {st['mean_ms']:.4f} ms, std {st['std_ms']:.4f}, "
+        f"min {st['min_ms']:.3f}, max {st['max_ms']:.3f}, p99 {st['p99_ms']:.3f}"
+        for key, st in sample_period.items()
+        if isinstance(st, dict)
+    ]
 
 
 def _switch_and_segment_lines(r: dict) -> list:
     lines = []
     if r["switches"]:
         lines.append("switches:")
-        lines += [f"  t = {s['t_s']:.4f} s  {s['from']} → {s['to']} ({', '.join(s['changed'])})"
-                  for s in r["switches"]]
+        lines += [f"  t = {s['t_s']:.4f} s  {s['from']} → {s['to']} ({', '.join(s['changed'])})" for s in r["switches"]]
     if len(r["segments"]) > 1:
         lines.append("segments:")
-        lines += [f"  {s['index']}: {s['law']:<6} {s['t_start_s']:8.4f} – {s['t_end_s']:8.4f} s  "
-                  f"L² {s['l2_deg']:.4f} deg, last 1 s {s['l2_last_1s_deg']:.4f} deg, "
-                  f"steady {fmt_list(s['steady_error_deg'])} deg"
-                  for s in r["segments"] if "l2_deg" in s]
+        lines += [
+            f"  {s['index']}: {s['law']:<6} {s['t_start_s']:8.4f} – {s['t_end_s']:8.4f} s  "
+            f"L² {s['l2_deg']:.4f} deg, last 1 s {s['l2_last_1s_deg']:.4f} deg, "
+            f"steady {fmt_list(s['steady_error_deg'])} deg"
+            for s in r["segments"]
+            if "l2_deg" in s
+        ]
     return lines
 
 
@@ -45,8 +50,10 @@ def format_report(r: dict) -> str:
         f"bag:               {r['bag']}",
         f"robot:             {r['robot']} ({', '.join(r['joints'])}), controller {r['controller']}",
         f"law:               {r['law']}   target {fmt_list(r['target_deg'], '{:g}')} deg",
-        (f"window:            {r['window_s'][0]:.4f} – {r['window_s'][1]:.4f} s ({r['samples']} samples, "
-         f"time from {r['time_source']})"),
+        (
+            f"window:            {r['window_s'][0]:.4f} – {r['window_s'][1]:.4f} s ({r['samples']} samples, "
+            f"time from {r['time_source']})"
+        ),
         f"L²[q̃]:             {r['l2_deg']:.4f} deg (run), {r['l2_last_1s_deg']:.4f} deg (last 1 s)",
         f"steady error:      {fmt_list(r['steady_error_deg'])} deg (mean over the last 0.1 s)",
         f"settling time:     {fmt_list(r['settling_time_s'])} s (±2 %)",
@@ -57,8 +64,10 @@ def format_report(r: dict) -> str:
     lines += _period_lines(r["sample_period"])
     ve = r["velocity_error"]
     if ve:
-        lines.append(f"velocity error:    rms {fmt_list(ve['rms_deg_s'])} deg/s, max {fmt_list(ve['max_abs_deg_s'])} "
-                     f"({ve['matched']} estimates matched)")
+        lines.append(
+            f"velocity error:    rms {fmt_list(ve['rms_deg_s'])} deg/s, max {fmt_list(ve['max_abs_deg_s'])} "
+            f"({ve['matched']} estimates matched)"
+        )
     else:
         lines.append(f"velocity error:    — (no {contract.JOINT_STATES} in the bag)")
     return "\n".join(lines + _switch_and_segment_lines(r))
@@ -72,19 +81,27 @@ def compare(paths, baseline=None, rule: str = RIEMANN, controller=None) -> dict:
     """
     paths = list(paths)
     if baseline is not None and str(baseline) not in [str(p) for p in paths]:
-        paths = [baseline] + paths
+        paths = [baseline, *paths]
     base_key = str(baseline) if baseline is not None else str(paths[0])
     results = {str(p): analyze(p, controller=controller, rule=rule) for p in paths}
     base = results[base_key]
     rows = []
     for p in paths:
         r = results[str(p)]
-        rows.append({"bag": str(p), "law": r["law"], "target_deg": r["target_deg"], "l2_deg": r["l2_deg"],
-                     "l2_last_1s_deg": r["l2_last_1s_deg"],
-                     "improvement_pct": improvement_pct(r["l2_deg"], base["l2_deg"]),
-                     "improvement_last_1s_pct": improvement_pct(r["l2_last_1s_deg"], base["l2_last_1s_deg"]),
-                     "steady_error_deg": r["steady_error_deg"], "duration_s": r["duration_s"],
-                     "baseline": str(p) == base_key})
+        rows.append(
+            {
+                "bag": str(p),
+                "law": r["law"],
+                "target_deg": r["target_deg"],
+                "l2_deg": r["l2_deg"],
+                "l2_last_1s_deg": r["l2_last_1s_deg"],
+                "improvement_pct": improvement_pct(r["l2_deg"], base["l2_deg"]),
+                "improvement_last_1s_pct": improvement_pct(r["l2_last_1s_deg"], base["l2_last_1s_deg"]),
+                "steady_error_deg": r["steady_error_deg"],
+                "duration_s": r["duration_s"],
+                "baseline": str(p) == base_key,
+            }
+        )
     return {"baseline": base_key, "rule": rule, "rows": rows}
 
 
@@ -95,9 +112,18 @@ def _pct_cell(value, is_baseline: bool) -> str:
 def format_compare(table: dict) -> str:
     """The text of ``rig compare`` for a :func:`compare` table."""
     head = ["bag", "law", "target [deg]", "L² run [deg]", "L² last 1 s [deg]", "Δ run [%]", "Δ last 1 s [%]"]
-    body = [[Path(r["bag"]).name, r["law"], fmt_list(r["target_deg"], "{:g}"), f"{r['l2_deg']:.4f}",
-             f"{r['l2_last_1s_deg']:.4f}", _pct_cell(r["improvement_pct"], r["baseline"]),
-             _pct_cell(r["improvement_last_1s_pct"], r["baseline"])] for r in table["rows"]]
+    body = [
+        [
+            Path(r["bag"]).name,
+            r["law"],
+            fmt_list(r["target_deg"], "{:g}"),
+            f"{r['l2_deg']:.4f}",
+            f"{r['l2_last_1s_deg']:.4f}",
+            _pct_cell(r["improvement_pct"], r["baseline"]),
+            _pct_cell(r["improvement_last_1s_pct"], r["baseline"]),
+        ]
+        for r in table["rows"]
+    ]
     widths = [max(len(str(x)) for x in col) for col in zip(head, *body)]
     line = "  ".join(f"{{:<{w}}}" for w in widths)
     lines = [line.format(*head), line.format(*["-" * w for w in widths])]
@@ -106,8 +132,18 @@ def format_compare(table: dict) -> str:
     return "\n".join(lines)
 
 
-CSV_COLUMNS = ["t_s", "segment", "law", "joint", "q_deg", "q_d_deg", "error_deg", "velocity_deg_s",
-               "velocity_est_deg_s", "torque_nm"]
+CSV_COLUMNS = [
+    "t_s",
+    "segment",
+    "law",
+    "joint",
+    "q_deg",
+    "q_d_deg",
+    "error_deg",
+    "velocity_deg_s",
+    "velocity_est_deg_s",
+    "torque_nm",
+]
 
 
 def _cell(value: float) -> str:
@@ -132,8 +168,19 @@ def write_csv(run: Run, path, window=None) -> int:
         for i in np.flatnonzero(sel):
             law = run.settings[run.segment[i]]["law"]
             for j, name in enumerate(run.joint_names):
-                w.writerow([f"{run.t[i]:.6f}", int(run.segment[i]), law, name, f"{run.q_deg[i, j]:.9g}",
-                            f"{run.qd_deg[i, j]:.9g}", f"{error[i, j]:.9g}", f"{run.v_deg[i, j]:.9g}",
-                            _cell(est_v[i, j]), _cell(run.tau[i, j])])
+                w.writerow(
+                    [
+                        f"{run.t[i]:.6f}",
+                        int(run.segment[i]),
+                        law,
+                        name,
+                        f"{run.q_deg[i, j]:.9g}",
+                        f"{run.qd_deg[i, j]:.9g}",
+                        f"{error[i, j]:.9g}",
+                        f"{run.v_deg[i, j]:.9g}",
+                        _cell(est_v[i, j]),
+                        _cell(run.tau[i, j]),
+                    ]
+                )
                 rows += 1
     return rows

@@ -59,22 +59,22 @@ class Run:
     path: str
     robot: dict
     joint_names: list
-    t: np.ndarray                # (N,) truth sample times [s]
-    log_ns: np.ndarray           # (N,) truth log times [ns]
-    q_deg: np.ndarray            # (N, n) true position [deg]
-    v_deg: np.ndarray            # (N, n) true velocity [deg/s]
-    tau: np.ndarray              # (N, n) applied torque [N·m] (NaN where the bag has no effort)
-    qd_deg: np.ndarray           # (N, n) target in force at each sample [deg]
-    segment: np.ndarray          # (N,) segment index of each sample
-    settings: list               # per segment: {law, target_deg, gains}
+    t: np.ndarray  # (N,) truth sample times [s]
+    log_ns: np.ndarray  # (N,) truth log times [ns]
+    q_deg: np.ndarray  # (N, n) true position [deg]
+    v_deg: np.ndarray  # (N, n) true velocity [deg/s]
+    tau: np.ndarray  # (N, n) applied torque [N·m] (NaN where the bag has no effort)
+    qd_deg: np.ndarray  # (N, n) target in force at each sample [deg]
+    segment: np.ndarray  # (N,) segment index of each sample
+    settings: list  # per segment: {law, target_deg, gains}
     controller: str | None
     time_source: str
     t0_stamp_ns: int
-    topics: dict                 # topic → message count
-    est_log_ns: np.ndarray | None = None   # (M,) estimate log times [ns]
-    est_q_deg: np.ndarray | None = None    # (M, n) estimated position [deg]
-    est_v_deg: np.ndarray | None = None    # (M, n) estimated velocity [deg/s]
-    log_times: dict = field(default_factory=dict)   # topic → log times [ns] (main topics)
+    topics: dict  # topic → message count
+    est_log_ns: np.ndarray | None = None  # (M,) estimate log times [ns]
+    est_q_deg: np.ndarray | None = None  # (M, n) estimated position [deg]
+    est_v_deg: np.ndarray | None = None  # (M, n) estimated velocity [deg/s]
+    log_times: dict = field(default_factory=dict)  # topic → log times [ns] (main topics)
 
     @property
     def error_deg(self) -> np.ndarray:
@@ -87,9 +87,9 @@ class _Messages:
     """What one pass over the bag collects (rows as read, before any array is made)."""
 
     names: list | None = None
-    truth: list = field(default_factory=list)     # (log_ns, stamp_ns, *q, *v, *effort)
+    truth: list = field(default_factory=list)  # (log_ns, stamp_ns, *q, *v, *effort)
     estimates: list = field(default_factory=list)  # (log_ns, *q, *v)
-    events: list = field(default_factory=list)    # (log_ns, settings)
+    events: list = field(default_factory=list)  # (log_ns, settings)
     log_times: dict = field(default_factory=dict)
 
 
@@ -97,11 +97,15 @@ class _Messages:
 # Which topics
 # --------------------------------------------------------------------------------------
 
+
 def _controller_topics(bag, suffix: str) -> list[str]:
     """The non-empty topics ``/<ns>/<node>/<suffix>`` of the contract's type for ``suffix``."""
     tail = "/" + suffix.removeprefix("~/")
-    return [t for t in bag.topics_of_type(contract.CONTROLLER_TYPES[suffix])
-            if t.endswith(tail) and t.count("/") >= 2 and bag.topics[t].count > 0]
+    return [
+        t
+        for t in bag.topics_of_type(contract.CONTROLLER_TYPES[suffix])
+        if t.endswith(tail) and t.count("/") >= 2 and bag.topics[t].count > 0
+    ]
 
 
 def _named_controller(bag, controller: str) -> str:
@@ -109,8 +113,10 @@ def _named_controller(bag, controller: str) -> str:
     topic = node.rstrip("/") + "/" + contract.CONTROLLER_STATUS.removeprefix("~/")
     if topic in bag.topics and bag.topics[topic].count:
         return topic
-    raise AnalysisError(f"{bag.path}: no messages on {node}/status (std_msgs/msg/String): "
-                        f"the target q_d of controller {node} is needed for L²")
+    raise AnalysisError(
+        f"{bag.path}: no messages on {node}/status (std_msgs/msg/String): "
+        f"the target q_d of controller {node} is needed for L²"
+    )
 
 
 def choose_controller(bag, controller: str | None) -> str:
@@ -129,8 +135,10 @@ def choose_controller(bag, controller: str | None) -> str:
         return found[0]
     if found:
         raise AnalysisError(f"{bag.path}: several controllers ({', '.join(found)}); choose one with --controller")
-    raise AnalysisError(f"{bag.path}: no messages on {contract.controller_topic(contract.CONTROLLER_STATUS)} "
-                        f"(std_msgs/msg/String, the controller status): the target q_d is needed for L²")
+    raise AnalysisError(
+        f"{bag.path}: no messages on {contract.controller_topic(contract.CONTROLLER_STATUS)} "
+        f"(std_msgs/msg/String, the controller status): the target q_d is needed for L²"
+    )
 
 
 def _torque_topic(ctrl_topic: str) -> str:
@@ -154,6 +162,7 @@ def robot_for(joint_names: list, name: str | None) -> dict:
 # --------------------------------------------------------------------------------------
 # One pass over the bag
 # --------------------------------------------------------------------------------------
+
 
 def _truth_row(msg, data, names: list) -> tuple | None:
     n = len(names)
@@ -198,8 +207,9 @@ def _read(bag, ctrl_topic: str, est_topic: str | None) -> _Messages:
             if settings is not None:
                 out.events.append((m.log_time_ns, settings))
     if not out.truth:
-        raise AnalysisError(f"{bag.path}: no usable message on {contract.TRUE_JOINT_STATES} "
-                            f"(position and velocity per joint)")
+        raise AnalysisError(
+            f"{bag.path}: no usable message on {contract.TRUE_JOINT_STATES} (position and velocity per joint)"
+        )
     if not out.events:
         raise AnalysisError(f"{bag.path}: no usable message on {ctrl_topic} (JSON with target_deg)")
     return out
@@ -208,6 +218,7 @@ def _read(bag, ctrl_topic: str, est_topic: str | None) -> _Messages:
 # --------------------------------------------------------------------------------------
 # From rows to arrays
 # --------------------------------------------------------------------------------------
+
 
 def _time_axis(log_ns: np.ndarray, stamp_ns: np.ndarray) -> tuple[np.ndarray, str]:
     """The header stamps [ns] if they increase over the run, else the log times."""
@@ -228,8 +239,12 @@ def start_index(q_rad: np.ndarray, tau_nm: np.ndarray) -> int:
 def same_settings(a: dict, b: dict) -> bool:
     """Whether two settings {law, target_deg, gains} are the same (targets to 1e-12 deg)."""
     ta, tb = a.get("target_deg", []), b.get("target_deg", [])
-    return (a.get("law") == b.get("law") and a.get("gains") == b.get("gains") and len(ta) == len(tb)
-            and np.allclose(ta, tb, rtol=0, atol=SAME_TARGET_TOL_DEG))
+    return (
+        a.get("law") == b.get("law")
+        and a.get("gains") == b.get("gains")
+        and len(ta) == len(tb)
+        and np.allclose(ta, tb, rtol=0, atol=SAME_TARGET_TOL_DEG)
+    )
 
 
 def _segments(events: list, log_ns: np.ndarray) -> tuple[np.ndarray, list]:
@@ -274,8 +289,10 @@ def load_run(path, controller: str | None = None, robot: str | None = None) -> R
     bag = open_bag(path)
     truth_topic = contract.TRUE_JOINT_STATES
     if truth_topic not in bag.topics or bag.topics[truth_topic].count == 0:
-        raise AnalysisError(f"{bag.path}: no messages on {truth_topic} "
-                            f"({contract.TYPES[truth_topic]}, the true state): needed for every index")
+        raise AnalysisError(
+            f"{bag.path}: no messages on {truth_topic} "
+            f"({contract.TYPES[truth_topic]}, the true state): needed for every index"
+        )
     ctrl_topic = choose_controller(bag, controller)
     est = bag.topics.get(contract.JOINT_STATES)
     msgs = _read(bag, ctrl_topic, contract.JOINT_STATES if est and est.count else None)
@@ -284,22 +301,34 @@ def load_run(path, controller: str | None = None, robot: str | None = None) -> R
     stamp_ns = np.array([r[1] for r in msgs.truth], dtype=np.int64)
     values = np.array([r[2:] for r in msgs.truth], dtype=float)
     time_ns, time_source = _time_axis(log_ns, stamp_ns)
-    i0 = start_index(values[:, :n], values[:, 2 * n:])
+    i0 = start_index(values[:, :n], values[:, 2 * n :])
     log_ns, time_ns, values = log_ns[i0:], time_ns[i0:], values[i0:]
     segment, settings = _segments(msgs.events, log_ns)
     for s in settings:
         if len(s["target_deg"]) != n:
-            raise AnalysisError(f"{bag.path}: {ctrl_topic} has a target of {len(s['target_deg'])} joints, "
-                                f"{truth_topic} has {n}")
+            raise AnalysisError(
+                f"{bag.path}: {ctrl_topic} has a target of {len(s['target_deg'])} joints, {truth_topic} has {n}"
+            )
     est_log, est_q, est_v = _estimates(msgs.estimates, n)
     return Run(
-        path=str(bag.path), robot=_run_robot(msgs, robot, n), joint_names=msgs.names,
-        t=(time_ns - time_ns[0]) / 1e9, log_ns=log_ns, q_deg=np.degrees(values[:, :n]),
-        v_deg=np.degrees(values[:, n:2 * n]), tau=values[:, 2 * n:],
-        qd_deg=np.array([settings[k]["target_deg"] for k in segment], dtype=float), segment=segment,
-        settings=settings, controller=ctrl_topic.rsplit("/", 1)[0], time_source=time_source,
-        t0_stamp_ns=int(time_ns[0]), topics={k: v.count for k, v in bag.topics.items()},
-        est_log_ns=est_log, est_q_deg=est_q, est_v_deg=est_v,
+        path=str(bag.path),
+        robot=_run_robot(msgs, robot, n),
+        joint_names=msgs.names,
+        t=(time_ns - time_ns[0]) / 1e9,
+        log_ns=log_ns,
+        q_deg=np.degrees(values[:, :n]),
+        v_deg=np.degrees(values[:, n : 2 * n]),
+        tau=values[:, 2 * n :],
+        qd_deg=np.array([settings[k]["target_deg"] for k in segment], dtype=float),
+        segment=segment,
+        settings=settings,
+        controller=ctrl_topic.rsplit("/", 1)[0],
+        time_source=time_source,
+        t0_stamp_ns=int(time_ns[0]),
+        topics={k: v.count for k, v in bag.topics.items()},
+        est_log_ns=est_log,
+        est_q_deg=est_q,
+        est_v_deg=est_v,
         log_times={k: np.asarray(v, dtype=np.int64) for k, v in msgs.log_times.items()},
     )
 
@@ -307,6 +336,7 @@ def load_run(path, controller: str | None = None, robot: str | None = None) -> R
 # --------------------------------------------------------------------------------------
 # Estimates against the truth
 # --------------------------------------------------------------------------------------
+
 
 def match_estimates(run: Run) -> tuple[np.ndarray, np.ndarray]:
     """Pairs (estimate index, truth index), each an int array (P,).

@@ -64,7 +64,9 @@ def window_indices(run: Run, sel: np.ndarray, rule: str = RIEMANN) -> dict:
     q_final = tail_mean(q, t, STEADY_TAIL_S, rule)
     pct, deg = overshoot(q, q_final, run.qd_deg[sel][-1], t < tail_a - TIME_TOL_S)
     return {
-        "t_start_s": a, "t_end_s": b, "samples": len(t),
+        "t_start_s": a,
+        "t_end_s": b,
+        "samples": len(t),
         "l2_deg": l2_deg(e, t, a, b, rule),
         "l2_last_1s_deg": l2_deg(e, t, max(a, b - LAST_S), b, rule),
         "steady_error_deg": floats(steady_error_deg(e, t, STEADY_TAIL_S, rule)),
@@ -87,9 +89,14 @@ def velocity_error(run: Run, a_s: float, b_s: float) -> dict | None:
     est_in = (run.est_log_ns >= log_win[0]) & (run.est_log_ns <= log_win[-1])
     dv = error_stats(run.est_v_deg[idx_est] - run.v_deg[idx_true])
     dq = error_stats(run.est_q_deg[idx_est] - run.q_deg[idx_true])
-    return {"matched": len(idx_est), "estimates": int(est_in.sum()),
-            "rms_deg_s": floats(dv["rms"]), "max_abs_deg_s": floats(dv["max_abs"]),
-            "mean_deg_s": floats(dv["mean"]), "position_max_abs_deg": floats(dq["max_abs"])}
+    return {
+        "matched": len(idx_est),
+        "estimates": int(est_in.sum()),
+        "rms_deg_s": floats(dv["rms"]),
+        "max_abs_deg_s": floats(dv["max_abs"]),
+        "mean_deg_s": floats(dv["mean"]),
+        "position_max_abs_deg": floats(dq["max_abs"]),
+    }
 
 
 def sample_periods(run: Run, sel: np.ndarray) -> dict:
@@ -114,8 +121,7 @@ def law_label(settings: list) -> str:
 
 def _changed(prev: dict, new: dict) -> list:
     """Which of law, target_deg, gains differ between two settings."""
-    return [key for key in ("law", "target_deg", "gains")
-            if not same_settings({key: prev[key]}, {key: new[key]})]
+    return [key for key in ("law", "target_deg", "gains") if not same_settings({key: prev[key]}, {key: new[key]})]
 
 
 def segments_and_switches(run: Run, sel: np.ndarray, rule: str = RIEMANN) -> tuple[list, list]:
@@ -136,8 +142,9 @@ def segments_and_switches(run: Run, sel: np.ndarray, rule: str = RIEMANN) -> tup
         segments.append(entry)
         if k:
             prev = run.settings[seg_ids[k - 1]]
-            switches.append({"t_s": entry["t_start_s"], "from": prev["law"], "to": s["law"],
-                             "changed": _changed(prev, s)})
+            switches.append(
+                {"t_s": entry["t_start_s"], "from": prev["law"], "to": s["law"], "changed": _changed(prev, s)}
+            )
     return segments, switches
 
 
@@ -151,8 +158,10 @@ def _window_mask(run: Run, window) -> np.ndarray:
             raise AnalysisError(f"empty window [{w0:g}, {w1:g}] s: the end must be after the start")
         sel = in_interval(run.t, w0, w1)
         if sel.sum() < 2:
-            raise AnalysisError(f"window [{w0:g}, {w1:g}] s holds {int(sel.sum())} samples "
-                                f"(the run spans {run.t[0]:g} to {run.t[-1]:g} s)")
+            raise AnalysisError(
+                f"window [{w0:g}, {w1:g}] s holds {int(sel.sum())} samples "
+                f"(the run spans {run.t[0]:g} to {run.t[-1]:g} s)"
+            )
     if sel.sum() < 2:
         raise AnalysisError(f"{run.path}: {contract.TRUE_JOINT_STATES} holds fewer than 2 samples after t = 0")
     return sel
@@ -165,11 +174,19 @@ def analyze_run(run: Run, window=None, rule: str = RIEMANN) -> dict:
     sel = _window_mask(run, window)
     tw = run.t[sel]
     segments, switches = segments_and_switches(run, sel, rule)
-    out = {"bag": run.path, "robot": run.robot["name"], "joints": run.joint_names,
-           "controller": run.controller, "time_source": run.time_source, "rule": rule,
-           "t0_stamp_ns": run.t0_stamp_ns,
-           "law": law_label(segments), "target_deg": segments[-1]["target_deg"],
-           "window_s": [float(tw[0]), float(tw[-1])], "duration_s": float(tw[-1] - tw[0])}
+    out = {
+        "bag": run.path,
+        "robot": run.robot["name"],
+        "joints": run.joint_names,
+        "controller": run.controller,
+        "time_source": run.time_source,
+        "rule": rule,
+        "t0_stamp_ns": run.t0_stamp_ns,
+        "law": law_label(segments),
+        "target_deg": segments[-1]["target_deg"],
+        "window_s": [float(tw[0]), float(tw[-1])],
+        "duration_s": float(tw[-1] - tw[0]),
+    }
     out.update(window_indices(run, sel, rule))
     out["torque_limit_nm"] = floats(run.robot["torque_limit_nm"])
     out["sample_period"] = sample_periods(run, sel)

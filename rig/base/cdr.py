@@ -30,8 +30,8 @@ class _Layout:
 
     def __init__(self):
         self.pieces = [bytearray(HEADER)]  # bytearray: constant; struct.Struct: variable
-        self.pos = 0                        # offset from the end of the encapsulation header
-        self.padding = []                   # offsets (in the whole message) of padding bytes
+        self.pos = 0  # offset from the end of the encapsulation header
+        self.padding = []  # offsets (in the whole message) of padding bytes
 
     def _const(self, data: bytes) -> None:
         if not isinstance(self.pieces[-1], bytearray):
@@ -88,7 +88,7 @@ class JointStateEncoder:
     def __init__(self, names, lengths):
         lay = _Layout()
         lay.stamp()
-        lay.string("")                    # header.frame_id
+        lay.string("")  # header.frame_id
         lay.u32(len(names))
         for name in names:
             lay.string(name)
@@ -115,8 +115,8 @@ class MultiArrayEncoder:
 
     def __init__(self, n: int, kind: str = "float64"):
         lay = _Layout()
-        lay.u32(0)       # layout.dim: empty sequence
-        lay.u32(0)       # layout.data_offset
+        lay.u32(0)  # layout.dim: empty sequence
+        lay.u32(0)  # layout.data_offset
         lay.u32(n)
         if n:
             if kind == "float64":

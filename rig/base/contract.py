@@ -74,7 +74,7 @@ def controller_topic(suffix: str, node_name: str = CONTROLLER_NODE, namespace: s
 
 def rig_qos(depth: int = QOS_DEPTH):
     """QoS of every rig topic: reliable, keep last ``depth``, volatile."""
-    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy, DurabilityPolicy
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
     return QoSProfile(
         history=HistoryPolicy.KEEP_LAST,

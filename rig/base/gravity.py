@@ -70,8 +70,9 @@ class Gravity:
             raise ValueError(f"unknown gravity kind {self.kind!r}")
         coefficients = tuple(float(v) for v in self.coefficients_nm)
         if len(coefficients) != GRAVITY_COEFFICIENTS[self.kind]:
-            raise ValueError(f"expected {GRAVITY_COEFFICIENTS[self.kind]} gravity coefficients, "
-                             f"got {len(coefficients)}")
+            raise ValueError(
+                f"expected {GRAVITY_COEFFICIENTS[self.kind]} gravity coefficients, got {len(coefficients)}"
+            )
         object.__setattr__(self, "coefficients_nm", coefficients)
 
     @classmethod

@@ -144,5 +144,9 @@ class Watchdog:
         return False
 
     def values(self) -> dict:
-        return {"watchdog_timeout_samples": self.timeout_samples, "samples_since_input": self.since,
-                "watchdog_tripped": self.tripped, "watchdog_trips": self.trips}
+        return {
+            "watchdog_timeout_samples": self.timeout_samples,
+            "samples_since_input": self.since,
+            "watchdog_tripped": self.tripped,
+            "watchdog_trips": self.trips,
+        }

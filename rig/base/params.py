@@ -206,8 +206,10 @@ def _double_array_type_reason(value):
     if all(isinstance(v, float) for v in value):
         return None
     if all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
-        return (f"write every number with a decimal point (ROS reads {value!r} "
-                "as integers or as a mixed list, not as doubles)")
+        return (
+            f"write every number with a decimal point (ROS reads {value!r} "
+            "as integers or as a mixed list, not as doubles)"
+        )
     return f"expected a list of numbers, got {value!r}"
 
 
@@ -277,27 +279,61 @@ def markdown(tables) -> str:
         "run from its options), `rclpy` (declared by rclpy on every node).",
     ]
     for table in tables:
-        lines += ["", f"## {table.node}", "",
-                  "| name | type | default | range | runtime | units | set by | description |",
-                  "|---|---|---|---|---|---|---|---|"]
+        lines += [
+            "",
+            f"## {table.node}",
+            "",
+            "| name | type | default | range | runtime | units | set by | description |",
+            "|---|---|---|---|---|---|---|---|",
+        ]
         for p in table:
-            cells = (f"`{p.name}`", p.type, p.default_text(), p.range_doc(), "yes" if p.runtime else "no",
-                     p.units, p.scope, p.description)
+            cells = (
+                f"`{p.name}`",
+                p.type,
+                p.default_text(),
+                p.range_doc(),
+                "yes" if p.runtime else "no",
+                p.units,
+                p.scope,
+                p.description,
+            )
             lines.append("| " + " | ".join(_cell(c) for c in cells) + " |")
     return "\n".join(lines) + "\n"
 
 
 #: The rows every rig node has.
 ROBOT = Param("robot", "string", "buap_3dof", "robot file: a name under config/robots/ or a path")
-MODE = Param("mode", "string", "realtime", "realtime (wall timers) or lockstep (simulated time, one step per "
-             "command); `rig run` sets it from --mode", choices=("realtime", "lockstep"))
-OBSERVERS = Param("observers", "int", 0, "lockstep: readers besides the graph's own (recorder, monitor) "
-                  "each output waits for", min=0, max=100, scope="run")
-USE_SIM_TIME = Param("use_sim_time", "bool", False, "the node's clock follows /clock (rclpy's own parameter)",
-                     runtime=True, scope="rclpy")
-START_TYPE_DESCRIPTION_SERVICE = Param("start_type_description_service", "bool", True,
-                                       "offer the ~/get_type_description service (rclpy's own parameter)",
-                                       scope="rclpy")
+MODE = Param(
+    "mode",
+    "string",
+    "realtime",
+    "realtime (wall timers) or lockstep (simulated time, one step per command); `rig run` sets it from --mode",
+    choices=("realtime", "lockstep"),
+)
+OBSERVERS = Param(
+    "observers",
+    "int",
+    0,
+    "lockstep: readers besides the graph's own (recorder, monitor) each output waits for",
+    min=0,
+    max=100,
+    scope="run",
+)
+USE_SIM_TIME = Param(
+    "use_sim_time",
+    "bool",
+    False,
+    "the node's clock follows /clock (rclpy's own parameter)",
+    runtime=True,
+    scope="rclpy",
+)
+START_TYPE_DESCRIPTION_SERVICE = Param(
+    "start_type_description_service",
+    "bool",
+    True,
+    "offer the ~/get_type_description service (rclpy's own parameter)",
+    scope="rclpy",
+)
 #: The rows every node table starts with, and those it ends with (rclpy's own).
 COMMON_FIRST = (ROBOT, MODE, OBSERVERS)
 COMMON_LAST = (USE_SIM_TIME, START_TYPE_DESCRIPTION_SERVICE)

@@ -122,8 +122,9 @@ def start(name: str, argv: list, env: dict, log_dir: Path | None = None) -> Chil
         log_dir.mkdir(parents=True, exist_ok=True)
         log_path = log_dir / f"{name}.log"
         out = open(log_path, "wb")
-    popen = subprocess.Popen(argv, env=env, stdout=out, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                             start_new_session=True)
+    popen = subprocess.Popen(
+        argv, env=env, stdout=out, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, start_new_session=True
+    )
     if out is not subprocess.DEVNULL:
         out.close()
     return Child(name, popen, log_path)

@@ -111,10 +111,17 @@ def load_robot(name_or_path) -> dict:
         raise ConfigError(path, "-", "expected a mapping at the top level")
     model = _model(path, data)
     n = len(_joint_names(path, data, model))
-    out = {"path": str(path), "name": data.get("name", model), "model": model, "n": n,
-           "sample_period_s": _sample_period(path, data), "joint_names": list(_get(path, data, "joints.names")),
-           **_joints(path, data, n), "physical": _get(path, data, "physical"),
-           "friction": friction_section(path, data, n)}
+    out = {
+        "path": str(path),
+        "name": data.get("name", model),
+        "model": model,
+        "n": n,
+        "sample_period_s": _sample_period(path, data),
+        "joint_names": list(_get(path, data, "joints.names")),
+        **_joints(path, data, n),
+        "physical": _get(path, data, "physical"),
+        "friction": friction_section(path, data, n),
+    }
     out["nominal_gravity_nm"] = _nominal_gravity(path, data, model, out["physical"])
     return out
 
@@ -144,12 +151,16 @@ def _sample_period(path, data) -> float:
 
 def _joints(path, data, n) -> dict:
     """The per-joint facts: torque limits [N·m], encoder counts per revolution, travel [deg]."""
+
     def floats(key, **kw):
         return _floats(path, f"joints.{key}", _get(path, data, f"joints.{key}"), n, **kw)
 
-    out = {"torque_limit_nm": floats("torque_limit_nm", positive=True),
-           "counts_per_rev": floats("counts_per_rev", positive=True),
-           "position_min_deg": floats("position_min_deg"), "position_max_deg": floats("position_max_deg")}
+    out = {
+        "torque_limit_nm": floats("torque_limit_nm", positive=True),
+        "counts_per_rev": floats("counts_per_rev", positive=True),
+        "position_min_deg": floats("position_min_deg"),
+        "position_max_deg": floats("position_max_deg"),
+    }
     if not all(float(c).is_integer() for c in out["counts_per_rev"]):
         raise ConfigError(path, "joints.counts_per_rev", "counts per revolution must be integers")
     out["counts_per_rev"] = [int(c) for c in out["counts_per_rev"]]
@@ -162,8 +173,10 @@ def friction_section(path, data, n) -> dict:
     """``data``'s ``friction`` section, checked: viscous [N·m·s/rad], Coulomb and static [N·m]
     friction and the Stribeck velocity [rad/s], n values each (a robot file's, or a calibration
     file's, which has the same schema). A problem is a :class:`ConfigError` naming ``path`` and the key."""
-    fr = {key: _floats(path, f"friction.{key}", _get(path, data, f"friction.{key}"), n, nonnegative=True)
-          for key in ("viscous_nms_per_rad", "coulomb_nm", "static_nm", "stribeck_velocity_rad_per_s")}
+    fr = {
+        key: _floats(path, f"friction.{key}", _get(path, data, f"friction.{key}"), n, nonnegative=True)
+        for key in ("viscous_nms_per_rad", "coulomb_nm", "static_nm", "stribeck_velocity_rad_per_s")
+    }
     if any(s < c for s, c in zip(fr["static_nm"], fr["coulomb_nm"])):
         raise ConfigError(path, "friction.static_nm", "static friction must be >= Coulomb friction")
     if not all(v > 0 for v in fr["stribeck_velocity_rad_per_s"]):

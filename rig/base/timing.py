@@ -27,7 +27,7 @@ class PeriodMeter:
     """Period error of a callback that should run every ``period_s`` seconds."""
 
     def __init__(self, period_s: float, what: str):
-        self.period_ns = int(round(period_s * 1e9))
+        self.period_ns = round(period_s * 1e9)
         self.what = what
         self.last_ns = None
         self.hist = [0] * (len(EDGES_US) + 1)
@@ -55,11 +55,15 @@ class PeriodMeter:
 
     def values(self) -> dict:
         """The report (strings for diagnostic_msgs/KeyValue); resets the since-report maximum."""
-        out = {"beat": self.what, "periods": str(self.periods), "late_periods": str(self.late),
-               "period_error_edges_us": ",".join(str(e) for e in EDGES_US),
-               "period_error_hist": ",".join(str(c) for c in self.hist),
-               "period_error_max_us": f"{self.max_us:.1f}",
-               "period_error_max_since_report_us": f"{self.max_since_report_us:.1f}"}
+        out = {
+            "beat": self.what,
+            "periods": str(self.periods),
+            "late_periods": str(self.late),
+            "period_error_edges_us": ",".join(str(e) for e in EDGES_US),
+            "period_error_hist": ",".join(str(c) for c in self.hist),
+            "period_error_max_us": f"{self.max_us:.1f}",
+            "period_error_max_since_report_us": f"{self.max_since_report_us:.1f}",
+        }
         self.max_since_report_us = 0.0
         return out
 
@@ -85,8 +89,11 @@ def window(first: dict, last: dict, maxima_us=()) -> dict:
     h1 = [int(v) for v in last["period_error_hist"].split(",")]
     hist = [b - a for a, b in zip(h0, h1)]
     n = sum(hist)
-    out = {"periods": n, "late_periods": int(last["late_periods"]) - int(first["late_periods"]),
-           "histogram": dict(zip([f"<{e}" for e in EDGES_US] + [f">={EDGES_US[-1]}"], hist))}
+    out = {
+        "periods": n,
+        "late_periods": int(last["late_periods"]) - int(first["late_periods"]),
+        "histogram": dict(zip([f"<{e}" for e in EDGES_US] + [f">={EDGES_US[-1]}"], hist)),
+    }
     for q, key in ((0.5, "period_error_p50_us_at_most"), (0.99, "period_error_p99_us_at_most")):
         out[key] = _quantile_edge(hist, n, q)
     within = sum(hist[: EDGES_US.index(250) + 1])

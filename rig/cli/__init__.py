@@ -17,16 +17,16 @@ from rig.base.errors import RigError
 
 #: Modules that add subcommands, in the order ``rig --help`` lists them.
 COMMAND_MODULES = (
-    "rig.cli.run",            # run
-    "rig.cli.param",          # param get|set
-    "rig.cli.record",         # record
-    "rig.cli.play",           # play
-    "rig.cli.bag",            # info, recover
-    "rig.cli.analyze",        # analyze, compare
-    "rig.cli.reproduce",      # reproduce
-    "rig.cli.calibrate",      # calibrate
-    "rig.cli.sweep",          # sweep
-    "rig.cli.bench",          # bench
+    "rig.cli.run",  # run
+    "rig.cli.param",  # param get|set
+    "rig.cli.record",  # record
+    "rig.cli.play",  # play
+    "rig.cli.bag",  # info, recover
+    "rig.cli.analyze",  # analyze, compare
+    "rig.cli.reproduce",  # reproduce
+    "rig.cli.calibrate",  # calibrate
+    "rig.cli.sweep",  # sweep
+    "rig.cli.bench",  # bench
 )
 
 

@@ -63,18 +63,28 @@ def cmd_compare(args) -> int:
 
 
 def _common(p) -> None:
-    p.add_argument("--controller", metavar="NODE", help="the controller to analyse (default: the only one, "
-                   f"or /{contract.CONTROLLER_NODE})")
-    p.add_argument("--rule", choices=metrics.RULES, default=metrics.RIEMANN,
-                   help="the mean over a window: riemann (default: the sample mean over t0 ≤ t_k < t1, as every "
-                        "summary computes it) or trapezoid (the integral of the interpolated samples)")
+    p.add_argument(
+        "--controller",
+        metavar="NODE",
+        help=f"the controller to analyse (default: the only one, or /{contract.CONTROLLER_NODE})",
+    )
+    p.add_argument(
+        "--rule",
+        choices=metrics.RULES,
+        default=metrics.RIEMANN,
+        help="the mean over a window: riemann (default: the sample mean over t0 ≤ t_k < t1, as every "
+        "summary computes it) or trapezoid (the integral of the interpolated samples)",
+    )
 
 
 def register(subparsers) -> None:
-    p = subparsers.add_parser("analyze", help="the paper's indices and plots of a run, from its bag",
-                              description="L²[q̃], steady error, settling, overshoot, torques, saturation, "
-                                          "sample periods, velocity error and controller switches of a run, "
-                                          "from its bag alone.")
+    p = subparsers.add_parser(
+        "analyze",
+        help="the paper's indices and plots of a run, from its bag",
+        description="L²[q̃], steady error, settling, overshoot, torques, saturation, "
+        "sample periods, velocity error and controller switches of a run, "
+        "from its bag alone.",
+    )
     p.add_argument("bag", help="bag directory (rosbag2, MCAP storage) or .mcap file")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--plots", metavar="DIR", help="write PNG figures into DIR")
@@ -84,9 +94,12 @@ def register(subparsers) -> None:
     _common(p)
     p.set_defaults(func=cmd_analyze)
 
-    c = subparsers.add_parser("compare", help="a Table-VI-style comparison of runs",
-                              description="One row per bag: law, target, L² of the run and of its last second, "
-                                          "improvement in % over the baseline (default: the first bag).")
+    c = subparsers.add_parser(
+        "compare",
+        help="a Table-VI-style comparison of runs",
+        description="One row per bag: law, target, L² of the run and of its last second, "
+        "improvement in % over the baseline (default: the first bag).",
+    )
     c.add_argument("bags", nargs="+", metavar="BAG")
     c.add_argument("--baseline", metavar="BAG", help="the bag the others are compared with (default: the first)")
     c.add_argument("--json", action="store_true", help="print one JSON object")

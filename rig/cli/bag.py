@@ -63,8 +63,10 @@ def cmd_recover(args) -> int:
         return 2
     if rep.rebuilt:
         span = (rep.end_ns - rep.start_ns) / 1e9 if rep.message_count else 0.0
-        print(f"{rep.path}: rebuilt with {rep.message_count} messages ({span:.3f} s) on {len(rep.topics)} topics"
-              + (f"; the damaged file is kept as {rep.backup.name}" if rep.backup else ""))
+        print(
+            f"{rep.path}: rebuilt with {rep.message_count} messages ({span:.3f} s) on {len(rep.topics)} topics"
+            + (f"; the damaged file is kept as {rep.backup.name}" if rep.backup else "")
+        )
     else:
         print(f"{rep.path}: {rep.note}")
     return 0
@@ -79,11 +81,21 @@ def _bag_command(subparsers, name: str, func, help_text: str, description: str):
 
 
 def register(subparsers) -> None:
-    info = _bag_command(subparsers, "info", cmd_info, "what a bag holds (as ros2 bag info)",
-                        "Duration, start, message count and, per topic, type, count and "
-                        "mean frequency of a rosbag2 MCAP bag or .mcap file.")
+    info = _bag_command(
+        subparsers,
+        "info",
+        cmd_info,
+        "what a bag holds (as ros2 bag info)",
+        "Duration, start, message count and, per topic, type, count and "
+        "mean frequency of a rosbag2 MCAP bag or .mcap file.",
+    )
     info.add_argument("--json", action="store_true", help="print one JSON object")
-    rec = _bag_command(subparsers, "recover", cmd_recover, "rebuild a bag whose recorder was killed",
-                       "Rewrite a complete, readable bag (and its metadata.yaml) from an "
-                       "MCAP file truncated by a SIGKILL: every complete chunk is kept.")
+    rec = _bag_command(
+        subparsers,
+        "recover",
+        cmd_recover,
+        "rebuild a bag whose recorder was killed",
+        "Rewrite a complete, readable bag (and its metadata.yaml) from an "
+        "MCAP file truncated by a SIGKILL: every complete chunk is kept.",
+    )
     rec.add_argument("--no-backup", action="store_true", help="do not keep the damaged file as <file>.truncated")

@@ -20,10 +20,12 @@ def register(sub) -> None:
     # The options are accepted before and after the action (`rig param --domain-id 3 get …`
     # and `rig param get … --domain-id 3`).
     common = argparse.ArgumentParser(add_help=False)
-    common.add_argument("--domain-id", type=int, default=argparse.SUPPRESS,
-                        help="ROS_DOMAIN_ID of the graph (default: $ROS_DOMAIN_ID)")
-    common.add_argument("--timeout", type=float, default=argparse.SUPPRESS,
-                        help="seconds to wait for the node (default 5)")
+    common.add_argument(
+        "--domain-id", type=int, default=argparse.SUPPRESS, help="ROS_DOMAIN_ID of the graph (default: $ROS_DOMAIN_ID)"
+    )
+    common.add_argument(
+        "--timeout", type=float, default=argparse.SUPPRESS, help="seconds to wait for the node (default 5)"
+    )
     p = sub.add_parser("param", help="get or set a parameter of a running node", parents=[common])
     p.set_defaults(domain_id=None, timeout=5.0)
     ps = p.add_subparsers(dest="action", metavar="ACTION")

@@ -12,14 +12,20 @@ def cmd_record(args) -> int:
     from rig.bags.recorder import record  # rclpy
 
     output = Path(args.output) if args.output else default_output()
-    return record(RecorderSettings(str(output), args.topics, args.all, args.use_sim_time, args.status_file,
-                                   args.quiet, args.ros_args or []))
+    return record(
+        RecorderSettings(
+            str(output), args.topics, args.all, args.use_sim_time, args.status_file, args.quiet, args.ros_args or []
+        )
+    )
 
 
 def register(subparsers) -> None:
-    p = subparsers.add_parser("record", help="record the rig's topics into a rosbag2/MCAP bag",
-                              description="Record every rig topic (and /parameter_events, /rosout) until "
-                                          "Ctrl-C, into a rosbag2 bag with MCAP storage.")
+    p = subparsers.add_parser(
+        "record",
+        help="record the rig's topics into a rosbag2/MCAP bag",
+        description="Record every rig topic (and /parameter_events, /rosout) until "
+        "Ctrl-C, into a rosbag2 bag with MCAP storage.",
+    )
     p.add_argument("--output", "-o", metavar="DIR", help="bag directory to create (default bags/<UTC stamp>_record)")
     p.add_argument("--topics", nargs="+", metavar="TOPIC", help="record only these topics")
     p.add_argument("--all", action="store_true", help="record every topic of the graph")

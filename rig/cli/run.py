@@ -35,29 +35,50 @@ from rig.engines.launcher import (
 
 
 def register(sub) -> None:
-    p = sub.add_parser("run", help="run the rig under a controller (nodes as separate processes)",
-                       description=__doc__.split("\n\n")[0])
-    p.add_argument("--config", default=DEFAULT_CONFIG,
-                   help=f"experiment parameter file (path, or a name in config/; default {DEFAULT_CONFIG})")
+    p = sub.add_parser(
+        "run", help="run the rig under a controller (nodes as separate processes)", description=__doc__.split("\n\n")[0]
+    )
+    p.add_argument(
+        "--config",
+        default=DEFAULT_CONFIG,
+        help=f"experiment parameter file (path, or a name in config/; default {DEFAULT_CONFIG})",
+    )
     p.add_argument("--law", help="control law (overrides the config's)")
     p.add_argument("--target", nargs="+", type=float, metavar="DEG", help="target q_d [deg], one per joint")
     p.add_argument("--duration", type=float, default=5.0, help="seconds of simulated time (default 5)")
-    p.add_argument("--mode", choices=MODES, default="realtime",
-                   help="realtime: 400 Hz wall timers (default); lockstep: simulated time, the plant steps "
-                        "when the command for the last sample arrives, as fast as the graph goes; "
-                        "batch: the same cores in this process, no DDS")
-    p.add_argument("--rate-factor", type=float, default=0.0,
-                   help="lockstep pacing: at most this many simulated s per wall s (default 0: unpaced)")
-    p.add_argument("--composed", action="store_true",
-                   help="all nodes in one process under one executor (over real topics)")
-    p.add_argument("--calibration", default="none", metavar="none|auto|PATH",
-                   help="plant calibration: none (the robot file's plant, default), auto "
-                        "(config/calibration/<robot>.yaml, as rig reproduce uses), or a file")
+    p.add_argument(
+        "--mode",
+        choices=MODES,
+        default="realtime",
+        help="realtime: 400 Hz wall timers (default); lockstep: simulated time, the plant steps "
+        "when the command for the last sample arrives, as fast as the graph goes; "
+        "batch: the same cores in this process, no DDS",
+    )
+    p.add_argument(
+        "--rate-factor",
+        type=float,
+        default=0.0,
+        help="lockstep pacing: at most this many simulated s per wall s (default 0: unpaced)",
+    )
+    p.add_argument(
+        "--composed", action="store_true", help="all nodes in one process under one executor (over real topics)"
+    )
+    p.add_argument(
+        "--calibration",
+        default="none",
+        metavar="none|auto|PATH",
+        help="plant calibration: none (the robot file's plant, default), auto "
+        "(config/calibration/<robot>.yaml, as rig reproduce uses), or a file",
+    )
     p.add_argument("--bag", help="record into this folder (default: bags/<UTC stamp>_<law>/)")
     p.add_argument("--no-record", action="store_true", help="do not record a bag")
-    p.add_argument("--domain-id", type=int, default=None,
-                   help="ROS_DOMAIN_ID of every process (default: a free one in 100-199 that no other rig "
-                        "holds, printed at the start and in the summary; pass $ROS_DOMAIN_ID to use the shell's)")
+    p.add_argument(
+        "--domain-id",
+        type=int,
+        default=None,
+        help="ROS_DOMAIN_ID of every process (default: a free one in 100-199 that no other rig "
+        "holds, printed at the start and in the summary; pass $ROS_DOMAIN_ID to use the shell's)",
+    )
     p.add_argument("--log-dir", type=Path, default=None, help="where the nodes' logs go (default: a temp folder)")
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     p.set_defaults(func=cmd_run)
@@ -65,18 +86,30 @@ def register(sub) -> None:
 
 def settings_of(args) -> RunSettings:
     """The typed settings of parsed ``rig run`` options."""
-    return RunSettings(config=args.config, law=args.law, target_deg=tuple(args.target) if args.target else None,
-                       duration_s=args.duration, mode=args.mode, rate_factor=args.rate_factor,
-                       composed=args.composed, calibration=args.calibration,
-                       bag=Path(args.bag) if args.bag else None, record=not args.no_record,
-                       domain_id=args.domain_id, log_dir=args.log_dir)
+    return RunSettings(
+        config=args.config,
+        law=args.law,
+        target_deg=tuple(args.target) if args.target else None,
+        duration_s=args.duration,
+        mode=args.mode,
+        rate_factor=args.rate_factor,
+        composed=args.composed,
+        calibration=args.calibration,
+        bag=Path(args.bag) if args.bag else None,
+        record=not args.no_record,
+        domain_id=args.domain_id,
+        log_dir=args.log_dir,
+    )
 
 
 def cmd_run(args) -> int:
     run = resolve_run(settings_of(args))
     if run.domain_id_picked:
-        print(f"rig run: ROS domain id {run.domain_id} (rig param --domain-id {run.domain_id} … reaches this run)",
-              file=sys.stderr, flush=True)
+        print(
+            f"rig run: ROS domain id {run.domain_id} (rig param --domain-id {run.domain_id} … reaches this run)",
+            file=sys.stderr,
+            flush=True,
+        )
     summary = execute(run)
     if summary.get("error"):
         print(f"rig run: {summary['error']}", file=sys.stderr)
@@ -95,10 +128,13 @@ def cmd_run(args) -> int:
 
 def print_summary(s: dict, robot: dict) -> None:
     """The run's summary as a table: final error [deg], peak and limit torque [N·m] per joint."""
-    print(f"law {s['law']}  target {s['target_deg']} deg  {s['samples']} samples "
-          f"({s['samples'] * robot['sample_period_s']:.3f} s)"
-          + (f"  domain id {s['domain_id']}" if s.get("domain_id") is not None else ""))
+    print(
+        f"law {s['law']}  target {s['target_deg']} deg  {s['samples']} samples "
+        f"({s['samples'] * robot['sample_period_s']:.3f} s)"
+        + (f"  domain id {s['domain_id']}" if s.get("domain_id") is not None else "")
+    )
     print(f"{'joint':<10}{'final error [deg]':>20}{'peak torque [N m]':>20}{'limit [N m]':>14}")
-    for name, e, t, lim in zip(robot["joint_names"], s["final_error_deg"], s["peak_torque_nm"],
-                               robot["torque_limit_nm"]):
+    for name, e, t, lim in zip(
+        robot["joint_names"], s["final_error_deg"], s["peak_torque_nm"], robot["torque_limit_nm"]
+    ):
         print(f"{name:<10}{e:>20.4f}{t:>20.3f}{lim:>14.1f}")

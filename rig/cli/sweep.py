@@ -21,24 +21,34 @@ def _save_bags_arg(text):
 
 def register(subparsers) -> None:
     p = subparsers.add_parser(
-        "sweep", help="gain sweeps and Monte Carlo studies: many batch runs in parallel, a table, the best",
+        "sweep",
+        help="gain sweeps and Monte Carlo studies: many batch runs in parallel, a table, the best",
         description="Expand SPEC.yaml (experiments x targets x laws x varied parameters x seeds; "
-                    "docs/sweeps.md) into batch-engine runs, run them on every local core, a local Dask "
-                    "cluster or an existing one, and write OUT/results.parquet with one row per run.")
+        "docs/sweeps.md) into batch-engine runs, run them on every local core, a local Dask "
+        "cluster or an existing one, and write OUT/results.parquet with one row per run.",
+    )
     p.add_argument("spec", type=Path, metavar="SPEC.yaml")
     p.add_argument("--out", type=Path, metavar="DIR", help="output folder (default: sweeps/<spec name>)")
-    p.add_argument("--workers", type=int, metavar="N",
-                   help="worker processes (default: every core; 0: run in this process)")
-    p.add_argument("--scheduler", metavar="ADDRESS",
-                   help="Dask scheduler to submit the runs to (tcp://host:8786), or 'local' for a LocalCluster "
-                        "of --workers processes")
+    p.add_argument(
+        "--workers", type=int, metavar="N", help="worker processes (default: every core; 0: run in this process)"
+    )
+    p.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="Dask scheduler to submit the runs to (tcp://host:8786), or 'local' for a LocalCluster "
+        "of --workers processes",
+    )
     p.add_argument("--resume", action="store_true", help="skip the runs already in the output")
     p.add_argument("--limit", type=int, metavar="N", help="run at most N new runs, then stop (--resume goes on)")
     p.add_argument("--chunk", type=int, metavar="N", help="runs per task (default: adaptive, ~2 s per task)")
     p.add_argument("--csv", action="store_true", help="also write OUT/results.csv")
     p.add_argument("--plots", action="store_true", help="write OUT/heatmap_<index>.png and OUT/pareto.png")
-    p.add_argument("--save-bags", type=_save_bags_arg, metavar="best:K",
-                   help="write bags of the best K points of each target into OUT/bags/")
+    p.add_argument(
+        "--save-bags",
+        type=_save_bags_arg,
+        metavar="best:K",
+        help="write bags of the best K points of each target into OUT/bags/",
+    )
     p.add_argument("--best", type=int, metavar="K", help="how many of the best to print (default: the spec's, 5)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_sweep)
@@ -67,8 +77,16 @@ def cmd_sweep(args) -> int:
         spec.best = args.best
     out = args.out or Path("sweeps") / spec.name
     try:
-        outcome = sw.sweep(spec, out, workers=args.workers, scheduler=args.scheduler, resume=args.resume,
-                           limit=args.limit, chunk=args.chunk, progress=not args.quiet)
+        outcome = sw.sweep(
+            spec,
+            out,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            resume=args.resume,
+            limit=args.limit,
+            chunk=args.chunk,
+            progress=not args.quiet,
+        )
     except RuntimeError as exc:
         print(f"rig: error: {exc}", file=sys.stderr)
         return 2

@@ -80,8 +80,9 @@ class Influences:
         if isinstance(value, dict):
             unknown = set(value) - {f.name for f in fields(cls)}
             if unknown:
-                raise ValueError(f"unknown influence(s) {sorted(unknown)} (known: "
-                                 f"{', '.join(f.name for f in fields(cls))})")
+                raise ValueError(
+                    f"unknown influence(s) {sorted(unknown)} (known: {', '.join(f.name for f in fields(cls))})"
+                )
             return cls(**value)
         raise TypeError(f"influences must be None, a dict or Influences, got {type(value).__name__}")
 
@@ -140,7 +141,7 @@ class Result:
     substeps: int
     seed: int
     influences: dict
-    plant: dict                      # friction actually used, true gravity, friction factors, q0
+    plant: dict  # friction actually used, true gravity, friction factors, q0
     t: np.ndarray
     q: np.ndarray
     qd: np.ndarray
@@ -188,10 +189,16 @@ class Result:
     def summary(self) -> dict:
         """JSON-ready description and indices (no per-sample arrays)."""
         out = {
-            "config": self.config, "robot": self.robot, "law": self.law,
-            "target_deg": [float(v) for v in self.target_deg], "gains": self.gains,
-            "duration_s": self.duration_s, "period_s": self.period_s, "substeps": self.substeps,
-            "seed": self.seed, "influences": self.influences,
+            "config": self.config,
+            "robot": self.robot,
+            "law": self.law,
+            "target_deg": [float(v) for v in self.target_deg],
+            "gains": self.gains,
+            "duration_s": self.duration_s,
+            "period_s": self.period_s,
+            "substeps": self.substeps,
+            "seed": self.seed,
+            "influences": self.influences,
             "final_error_deg": [float(v) for v in self.target_deg - np.degrees(self.q_final)],
             "peak_tau_nm": [float(v) for v in metrics.peak_torque_nm(self.tau_applied)],
         }
@@ -205,8 +212,16 @@ class Result:
         return write_result(self, path)
 
 
-def run_experiment(config, law=None, target_deg=None, duration_s: float = 5.0, seed: int = 0,
-                   influences=None, plant_overrides=None, substeps=None) -> Result:
+def run_experiment(
+    config,
+    law=None,
+    target_deg=None,
+    duration_s: float = 5.0,
+    seed: int = 0,
+    influences=None,
+    plant_overrides=None,
+    substeps=None,
+) -> Result:
     """Run one experiment in-process and return its :class:`Result`.
 
     Parameters
@@ -244,20 +259,36 @@ def run_experiment(config, law=None, target_deg=None, duration_s: float = 5.0, s
     draws = draw_influences(int(seed), robot["counts_per_rev"], robot["torque_limit_nm"], **infl.as_dict())
     plant = _plant(exp, plant_overrides or {}, draws, steps)
     N = round(duration_s / robot["sample_period_s"])
-    logs, final, wall = _closed_loop(plant, BackwardDifference(robot["counts_per_rev"], robot["sample_period_s"]),
-                                     regulator(exp.controller, robot), draws, N)
+    logs, final, wall = _closed_loop(
+        plant,
+        BackwardDifference(robot["counts_per_rev"], robot["sample_period_s"]),
+        regulator(exp.controller, robot),
+        draws,
+        N,
+    )
     q0 = np.zeros(robot["n"]) if draws.q0_rad is None else draws.q0_rad
     return Result(
-        config=exp.path, robot=robot["name"], joint_names=list(robot["joint_names"]),
-        law=exp.controller["law"], target_deg=np.asarray(exp.controller["target_deg"], dtype=float),
+        config=exp.path,
+        robot=robot["name"],
+        joint_names=list(robot["joint_names"]),
+        law=exp.controller["law"],
+        target_deg=np.asarray(exp.controller["target_deg"], dtype=float),
         gains={k: list(v) for k, v in gains_of(exp.controller).items()},
-        period_s=plant.dt_s, duration_s=N * plant.dt_s, substeps=steps, seed=int(seed),
+        period_s=plant.dt_s,
+        duration_s=N * plant.dt_s,
+        substeps=steps,
+        seed=int(seed),
         influences=infl.as_dict(),
-        plant={"friction": {k: [float(x) for x in v] for k, v in asdict(plant.friction).items()},
-               "gravity_nm": [float(v) for v in plant.model.gravity_nm],
-               "friction_factors": [float(v) for v in draws.friction_factors],
-               "q0_rad": [float(v) for v in q0]},
-        t=np.arange(N) * plant.dt_s, wall_s=wall, **logs, **final,
+        plant={
+            "friction": {k: [float(x) for x in v] for k, v in asdict(plant.friction).items()},
+            "gravity_nm": [float(v) for v in plant.model.gravity_nm],
+            "friction_factors": [float(v) for v in draws.friction_factors],
+            "q0_rad": [float(v) for v in q0],
+        },
+        t=np.arange(N) * plant.dt_s,
+        wall_s=wall,
+        **logs,
+        **final,
     )
 
 
@@ -277,10 +308,30 @@ def _closed_loop(plant: Plant, estimator: BackwardDifference, reg, draws, n_samp
     noise = (draws.noise_rng.standard_normal((N, n)) * draws.noise_sd_nm) if draws.noisy else np.zeros((0, n))
     q_final, qd_final = np.empty(n), np.empty(n)
     t0 = time.perf_counter()
-    run_loop(plant.model.kind, plant.model.kernel_constants(), plant.friction_rows, plant.torque_limit_nm, T,
-             plant.substeps, plant.q, estimator.cpr.astype(np.float64), estimator.rad_per_count, *reg.kernel_args,
-             noise, N, arr["q"], arr["qd"], sensed["counts"], sensed["q_est"], sensed["qd_est"],
-             sensed["tau_cmd"], sensed["tau_raw"], arr["tau_applied"], q_final, qd_final)
+    run_loop(
+        plant.model.kind,
+        plant.model.kernel_constants(),
+        plant.friction_rows,
+        plant.torque_limit_nm,
+        T,
+        plant.substeps,
+        plant.q,
+        estimator.cpr.astype(np.float64),
+        estimator.rad_per_count,
+        *reg.kernel_args,
+        noise,
+        N,
+        arr["q"],
+        arr["qd"],
+        sensed["counts"],
+        sensed["q_est"],
+        sensed["qd_est"],
+        sensed["tau_cmd"],
+        sensed["tau_raw"],
+        arr["tau_applied"],
+        q_final,
+        qd_final,
+    )
     wall = time.perf_counter() - t0
     final = {"q_final": q_final, "qd_final": qd_final, "final_sample": Sample(**{k: v[N] for k, v in sensed.items()})}
     return {**arr, **{k: v[:N] for k, v in sensed.items()}}, final, wall
@@ -329,5 +380,7 @@ def warm() -> float:
 
 
 if __name__ == "__main__":  # python -m rig.engines.batch: compile and cache every kernel (make does)
-    print(f"rig.engines.batch: {'compiled' if JIT else 'interpreted (no numba)'} kernel entry points "
-          f"ready in {warm():.1f} s")
+    print(
+        f"rig.engines.batch: {'compiled' if JIT else 'interpreted (no numba)'} kernel entry points "
+        f"ready in {warm():.1f} s"
+    )

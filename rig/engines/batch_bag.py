@@ -40,16 +40,29 @@ def write_result(result, path, start_ns: int = 0) -> str:
             w.write(contract.CLOCK, t, ser("rosgraph_msgs/msg/Clock", {"clock": stamp(t)}))
             final = k == n
             q, qd = (result.q_final, result.qd_final) if final else (result.q[k], result.qd[k])
-            w.write(contract.TRUE_JOINT_STATES, t, ser("sensor_msgs/msg/JointState", joint_state(
-                t, names, q, qd, result.tau_applied[k - 1] if k else zero)))
+            w.write(
+                contract.TRUE_JOINT_STATES,
+                t,
+                ser(
+                    "sensor_msgs/msg/JointState", joint_state(t, names, q, qd, result.tau_applied[k - 1] if k else zero)
+                ),
+            )
             sample = result.final_sample if final else None
             if final and sample is None:
                 break
             counts, q_est, qd_est, tau_cmd, tau_raw = (
-                (sample.counts, sample.q_est, sample.qd_est, sample.tau_cmd, sample.tau_raw) if final else
-                (result.counts[k], result.q_est[k], result.qd_est[k], result.tau_cmd[k], result.tau_raw[k]))
-            w.write(contract.ENCODER_COUNTS, t, ser("std_msgs/msg/Int32MultiArray", {
-                "layout": {"dim": [], "data_offset": 0}, "data": [int(c) for c in counts]}))
+                (sample.counts, sample.q_est, sample.qd_est, sample.tau_cmd, sample.tau_raw)
+                if final
+                else (result.counts[k], result.q_est[k], result.qd_est[k], result.tau_cmd[k], result.tau_raw[k])
+            )
+            w.write(
+                contract.ENCODER_COUNTS,
+                t,
+                ser(
+                    "std_msgs/msg/Int32MultiArray",
+                    {"layout": {"dim": [], "data_offset": 0}, "data": [int(c) for c in counts]},
+                ),
+            )
             w.write(contract.JOINT_STATES, t, ser("sensor_msgs/msg/JointState", joint_state(t, names, q_est, qd_est)))
             w.write(torque_topic, t, ser("std_msgs/msg/Float64MultiArray", float64_array(tau_cmd)))
             w.write(raw_topic, t, ser("std_msgs/msg/Float64MultiArray", float64_array(tau_raw)))

@@ -90,5 +90,8 @@ def node_parameters(robot: dict, overrides: dict, gravity_nm, folder: Path) -> d
     plant = {"robot": robot_ref}
     if gravity_nm is not None:
         plant["gravity_nm"] = [float(v) for v in gravity_nm]
-    return {contract.PLANT_NODE: plant, contract.ESTIMATOR_NODE: {"robot": robot_ref},
-            contract.CONTROLLER_NODE: {"robot": robot_ref}}
+    return {
+        contract.PLANT_NODE: plant,
+        contract.ESTIMATOR_NODE: {"robot": robot_ref},
+        contract.CONTROLLER_NODE: {"robot": robot_ref},
+    }

@@ -36,8 +36,7 @@ ESTIMATOR = estimator_parameters.NODE
 NODES = (CONTROLLER, PLANT, ESTIMATOR)
 
 #: Every node's parameter table (``<node>/parameters.py``), by node name.
-TABLES = {CONTROLLER: controller_parameters.TABLE, PLANT: plant_parameters.TABLE,
-          ESTIMATOR: estimator_parameters.TABLE}
+TABLES = {CONTROLLER: controller_parameters.TABLE, PLANT: plant_parameters.TABLE, ESTIMATOR: estimator_parameters.TABLE}
 
 
 def swept_value_reason(node: str, name: str, value) -> str | None:
@@ -192,11 +191,12 @@ def load_experiment(source) -> Experiment:
     robot = load_robot(_robot_name(path, sections))
     given = {node: _node_values(path, sections, node, robot) for node in NODES}
     table = TABLES[CONTROLLER]
-    values = {name: _plain(given[CONTROLLER].get(name, table[name].default_for(robot)))
-              for name in controller_parameters.SETTINGS}
+    values = {
+        name: _plain(given[CONTROLLER].get(name, table[name].default_for(robot)))
+        for name in controller_parameters.SETTINGS
+    }
     _check_controller(path, values, robot, sections)
-    return Experiment(path=path, robot=robot, controller=values, plant=_plant(given[PLANT], robot),
-                      parameters=sections)
+    return Experiment(path=path, robot=robot, controller=values, plant=_plant(given[PLANT], robot), parameters=sections)
 
 
 def _robot_name(path, sections) -> str:
@@ -216,8 +216,9 @@ def _robot_name(path, sections) -> str:
         robot_name = value
     robot_name = robot_name or row.default
     if robot_name not in ROBOTS and not robot_name.endswith((".yaml", ".yml")):
-        raise ConfigError(path, _where(sections, CONTROLLER, "robot"),
-                          f"unknown robot {robot_name!r} (known: {', '.join(ROBOTS)})")
+        raise ConfigError(
+            path, _where(sections, CONTROLLER, "robot"), f"unknown robot {robot_name!r} (known: {', '.join(ROBOTS)})"
+        )
     return robot_name
 
 

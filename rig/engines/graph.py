@@ -33,8 +33,13 @@ NODES = (contract.PLANT_NODE, contract.ESTIMATOR_NODE, contract.CONTROLLER_NODE)
 #: Time the run has, beyond 4× its simulated length, to reach its last sample [s].
 RUN_TIMEOUT_MARGIN_S = 30.0
 #: Topics that carry one message per sample (what the recorder is drained of).
-SAMPLE_TOPICS = (contract.TRUE_JOINT_STATES, contract.ENCODER_COUNTS, contract.JOINT_STATES,
-                 contract.DEFAULT_COMMAND_TOPIC, contract.controller_topic(contract.CONTROLLER_TORQUE_RAW))
+SAMPLE_TOPICS = (
+    contract.TRUE_JOINT_STATES,
+    contract.ENCODER_COUNTS,
+    contract.JOINT_STATES,
+    contract.DEFAULT_COMMAND_TOPIC,
+    contract.controller_topic(contract.CONTROLLER_TORQUE_RAW),
+)
 
 
 @dataclass(frozen=True)
@@ -97,11 +102,23 @@ def run_overrides(controller: dict, mode: str, n_samples: int, rate_factor: floa
     """
     sim = {"mode": mode, "use_sim_time": mode == "lockstep", "observers": observers}
     return {
-        contract.PLANT_NODE: {"ros__parameters": {"enabled": False, "mode": mode, "max_samples": n_samples,
-                                                  "rate_factor": float(rate_factor), "observers": observers}},
+        contract.PLANT_NODE: {
+            "ros__parameters": {
+                "enabled": False,
+                "mode": mode,
+                "max_samples": n_samples,
+                "rate_factor": float(rate_factor),
+                "observers": observers,
+            }
+        },
         contract.ESTIMATOR_NODE: {"ros__parameters": dict(sim)},
-        contract.CONTROLLER_NODE: {"ros__parameters": {**sim, "law": controller["law"],
-                                                       "target_deg": [float(v) for v in controller["target_deg"]]}},
+        contract.CONTROLLER_NODE: {
+            "ros__parameters": {
+                **sim,
+                "law": controller["law"],
+                "target_deg": [float(v) for v in controller["target_deg"]],
+            }
+        },
     }
 
 
@@ -146,13 +163,15 @@ def started_graph(plan: GraphPlan):
         if plan.bag_dir is not None:
             log_path = plan.log_dir / "recorder.log"
             with open(log_path, "wb") as log:
-                proc = rec.start_recorder_process(plan.bag_dir, env=env, use_sim_time=plan.lockstep,
-                                                  stdout=log, stderr=log)
+                proc = rec.start_recorder_process(
+                    plan.bag_dir, env=env, use_sim_time=plan.lockstep, stdout=log, stderr=log
+                )
             graph.recorder = Child("recorder", proc, log_path)
         ros_args = ["--ros-args", "--params-file", str(plan.cfg_path), "--params-file", str(overrides)]
         if plan.composed:
-            graph.nodes.append(start("composed", [sys.executable, "-m", "rig.engines.composed", *ros_args],
-                                     env, plan.log_dir))
+            graph.nodes.append(
+                start("composed", [sys.executable, "-m", "rig.engines.composed", *ros_args], env, plan.log_dir)
+            )
         else:
             for node in NODES:
                 graph.nodes.append(start(node, [executable(node), *ros_args], env, plan.log_dir))
@@ -205,8 +224,9 @@ def run_graph(plan: GraphPlan) -> dict:
 
 def _follow(plan: GraphPlan, graph: Started) -> dict:
     truth = TruthFollower(plan.robot, plan.n_samples)
-    with GraphMonitor(graph.watched, plan.mode, plan.domain_id, {contract.TRUE_JOINT_STATES: truth},
-                      observe_all=True) as monitor:
+    with GraphMonitor(
+        graph.watched, plan.mode, plan.domain_id, {contract.TRUE_JOINT_STATES: truth}, observe_all=True
+    ) as monitor:
         problem = monitor.wait_connected()
         if problem:
             return {"error": problem}
@@ -226,10 +246,14 @@ def _follow(plan: GraphPlan, graph: Started) -> dict:
             drain_recorder(graph.recorder.popen, plan.n_samples + 1)
     target_deg = np.asarray(plan.controller["target_deg"], dtype=float)
     return {
-        "law": plan.controller["law"], "target_deg": [float(v) for v in target_deg],
+        "law": plan.controller["law"],
+        "target_deg": [float(v) for v in target_deg],
         "final_error_deg": [float(v) for v in np.degrees(np.radians(target_deg) - truth.last_q_rad)],
-        "peak_torque_nm": [float(v) for v in truth.peak_nm], "samples": plan.n_samples,
-        "samples_seen": truth.count, "mode": plan.mode, "robot": plan.robot["name"],
+        "peak_torque_nm": [float(v) for v in truth.peak_nm],
+        "samples": plan.n_samples,
+        "samples_seen": truth.count,
+        "mode": plan.mode,
+        "robot": plan.robot["name"],
         "joints": plan.robot["joint_names"],
     }
 

@@ -98,7 +98,7 @@ class ResolvedRun:
 
     @property
     def n_samples(self) -> int:
-        return int(round(self.settings.duration_s / self.experiment.robot["sample_period_s"]))
+        return round(self.settings.duration_s / self.experiment.robot["sample_period_s"])
 
 
 def resolve_run(settings: RunSettings) -> ResolvedRun:
@@ -147,9 +147,16 @@ def _run_batch(run: ResolvedRun) -> dict:
     s = result.summary()
     if run.bag_dir is not None:
         result.to_bag(run.bag_dir)
-    return {"law": s["law"], "target_deg": s["target_deg"], "final_error_deg": s["final_error_deg"],
-            "peak_torque_nm": s["peak_tau_nm"], "samples": result.n_samples, "mode": "batch",
-            "robot": exp.robot["name"], "joints": exp.robot["joint_names"]}
+    return {
+        "law": s["law"],
+        "target_deg": s["target_deg"],
+        "final_error_deg": s["final_error_deg"],
+        "peak_torque_nm": s["peak_tau_nm"],
+        "samples": result.n_samples,
+        "mode": "batch",
+        "robot": exp.robot["name"],
+        "joints": exp.robot["joint_names"],
+    }
 
 
 def _run_graph(run: ResolvedRun) -> dict:
@@ -159,12 +166,22 @@ def _run_graph(run: ResolvedRun) -> dict:
     with tempfile.TemporaryDirectory(prefix="rig_calibration_") as folder:
         extra = {}
         if run.plant_overrides:
-            extra = calibration.node_parameters(robot, run.plant_overrides, run.plant_overrides.get("gravity_nm"),
-                                                Path(folder))
-        plan = GraphPlan(cfg_path=run.cfg_path, robot=robot, controller=run.experiment.controller,
-                         n_samples=run.n_samples, mode=settings.mode, domain_id=run.domain_id, log_dir=log_dir,
-                         bag_dir=run.bag_dir, composed=settings.composed, rate_factor=settings.rate_factor,
-                         extra=extra)
+            extra = calibration.node_parameters(
+                robot, run.plant_overrides, run.plant_overrides.get("gravity_nm"), Path(folder)
+            )
+        plan = GraphPlan(
+            cfg_path=run.cfg_path,
+            robot=robot,
+            controller=run.experiment.controller,
+            n_samples=run.n_samples,
+            mode=settings.mode,
+            domain_id=run.domain_id,
+            log_dir=log_dir,
+            bag_dir=run.bag_dir,
+            composed=settings.composed,
+            rate_factor=settings.rate_factor,
+            extra=extra,
+        )
         summary = run_graph(plan)
     summary["domain_id"] = run.domain_id
     return summary

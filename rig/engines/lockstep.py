@@ -26,9 +26,19 @@ from rig.engines.experiment import prepare
 from rig.engines.graph import GraphPlan, run_graph
 
 
-def run_experiment(config, law=None, target_deg=None, duration_s: float = 5.0, seed: int = 0,
-                   influences=None, plant_overrides=None, substeps=None, composed: bool = True,
-                   domain_id=None, keep_bag=None):
+def run_experiment(
+    config,
+    law=None,
+    target_deg=None,
+    duration_s: float = 5.0,
+    seed: int = 0,
+    influences=None,
+    plant_overrides=None,
+    substeps=None,
+    composed: bool = True,
+    domain_id=None,
+    keep_bag=None,
+):
     """Run one experiment through the lockstep graph; see :func:`rig.engines.batch.run_experiment`.
 
     ``composed``: the three nodes in one process (default) or in three. ``domain_id``:
@@ -39,7 +49,7 @@ def run_experiment(config, law=None, target_deg=None, duration_s: float = 5.0, s
     infl = Influences.of(influences)
     robot = exp.robot
     n, T = robot["n"], robot["sample_period_s"]
-    N = int(round(duration_s / T))
+    N = round(duration_s / T)
     overrides = plant_overrides or {}
     gravity_nm = overrides.get("gravity_nm") if overrides.get("gravity_nm") is not None else exp.plant["gravity_nm"]
     steps = int(exp.plant["substeps"] if substeps is None else substeps)
@@ -48,16 +58,30 @@ def run_experiment(config, law=None, target_deg=None, duration_s: float = 5.0, s
     with tempfile.TemporaryDirectory(prefix="rig_lockstep_") as tmp:
         tmp = Path(tmp)
         extra = calibration.node_parameters(robot, overrides, gravity_nm, tmp)
-        extra[contract.PLANT_NODE].update({
-            "substeps": steps, "friction_scale": float(exp.plant["friction_scale"]), "seed": int(seed),
-            **{k: float(v) for k, v in infl.as_dict().items()}})
+        extra[contract.PLANT_NODE].update(
+            {
+                "substeps": steps,
+                "friction_scale": float(exp.plant["friction_scale"]),
+                "seed": int(seed),
+                **{k: float(v) for k, v in infl.as_dict().items()},
+            }
+        )
         extra[contract.CONTROLLER_NODE].update(values)
         cfg = tmp / "experiment.yaml"
         cfg.write_text(yaml.safe_dump({"/**": {"ros__parameters": {"robot": extra[contract.PLANT_NODE]["robot"]}}}))
         bag_dir = Path(keep_bag) if keep_bag else tmp / "bag"
-        plan = GraphPlan(cfg_path=cfg, robot=robot, controller=values, n_samples=N, mode="lockstep",
-                         domain_id=pick_domain_id() if domain_id is None else domain_id, log_dir=tmp / "logs",
-                         bag_dir=bag_dir, composed=composed, extra=extra)
+        plan = GraphPlan(
+            cfg_path=cfg,
+            robot=robot,
+            controller=values,
+            n_samples=N,
+            mode="lockstep",
+            domain_id=pick_domain_id() if domain_id is None else domain_id,
+            log_dir=tmp / "logs",
+            bag_dir=bag_dir,
+            composed=composed,
+            extra=extra,
+        )
         t0 = time.perf_counter()
         summary = run_graph(plan)
         wall = time.perf_counter() - t0
@@ -66,12 +90,24 @@ def run_experiment(config, law=None, target_deg=None, duration_s: float = 5.0, s
         rows = _read_bag(open_bag(bag_dir), N, n)
 
     return Result(
-        config=exp.path, robot=robot["name"], joint_names=list(robot["joint_names"]), law=values["law"],
-        target_deg=np.asarray(values["target_deg"], dtype=float), gains=_gains(values),
-        period_s=T, duration_s=N * T, substeps=steps, seed=int(seed), influences=infl.as_dict(),
+        config=exp.path,
+        robot=robot["name"],
+        joint_names=list(robot["joint_names"]),
+        law=values["law"],
+        target_deg=np.asarray(values["target_deg"], dtype=float),
+        gains=_gains(values),
+        period_s=T,
+        duration_s=N * T,
+        substeps=steps,
+        seed=int(seed),
+        influences=infl.as_dict(),
         plant={"gravity_nm": None if gravity_nm is None else [float(v) for v in gravity_nm]},
-        t=np.arange(N) * T, wall_s=wall, extra={"engine": "lockstep-graph", "composed": composed},
-        q_final=rows.pop("q_final"), qd_final=rows.pop("qd_final"), **rows,
+        t=np.arange(N) * T,
+        wall_s=wall,
+        extra={"engine": "lockstep-graph", "composed": composed},
+        q_final=rows.pop("q_final"),
+        qd_final=rows.pop("qd_final"),
+        **rows,
     )
 
 
@@ -86,8 +122,12 @@ def _read_bag(bag, N: int, n: int) -> dict:
     """Per-sample arrays from a lockstep bag (one message per sample and topic, in order)."""
     period_ns = None
     truth = {}
-    seq = {contract.ENCODER_COUNTS: [], contract.JOINT_STATES: [],
-           contract.DEFAULT_COMMAND_TOPIC: [], contract.controller_topic("torque_raw"): []}
+    seq = {
+        contract.ENCODER_COUNTS: [],
+        contract.JOINT_STATES: [],
+        contract.DEFAULT_COMMAND_TOPIC: [],
+        contract.controller_topic("torque_raw"): [],
+    }
     for m in bag.messages(decode=True):
         if m.topic == contract.TRUE_JOINT_STATES:
             t_ns = contract.stamp_to_ns(m.data.header.stamp)
@@ -98,16 +138,20 @@ def _read_bag(bag, N: int, n: int) -> dict:
     period_ns = stamps[1] - stamps[0]
     ks = [round(s / period_ns) for s in stamps]
     if ks != list(range(N + 1)) or any(len(v) < N for v in seq.values()):
-        raise RuntimeError(f"incomplete lockstep bag: samples {ks[:3]}…{ks[-3:]}, "
-                           f"{ {t: len(v) for t, v in seq.items()} }")
+        raise RuntimeError(
+            f"incomplete lockstep bag: samples {ks[:3]}…{ks[-3:]}, { {t: len(v) for t, v in seq.items()} }"
+        )
     tr = [truth[s] for s in stamps]
     est = seq[contract.JOINT_STATES][:N]
     return {
-        "q": np.array([m.position for m in tr[:N]]), "qd": np.array([m.velocity for m in tr[:N]]),
-        "tau_applied": np.array([m.effort for m in tr[1:N + 1]]),
-        "q_final": np.array(tr[N].position), "qd_final": np.array(tr[N].velocity),
+        "q": np.array([m.position for m in tr[:N]]),
+        "qd": np.array([m.velocity for m in tr[:N]]),
+        "tau_applied": np.array([m.effort for m in tr[1 : N + 1]]),
+        "q_final": np.array(tr[N].position),
+        "qd_final": np.array(tr[N].velocity),
         "counts": np.array([list(m.data) for m in seq[contract.ENCODER_COUNTS][:N]], dtype=np.int64),
-        "q_est": np.array([m.position for m in est]), "qd_est": np.array([m.velocity for m in est]),
+        "q_est": np.array([m.position for m in est]),
+        "qd_est": np.array([m.velocity for m in est]),
         "tau_cmd": np.array([list(m.data) for m in seq[contract.DEFAULT_COMMAND_TOPIC][:N]]),
         "tau_raw": np.array([list(m.data) for m in seq[contract.controller_topic("torque_raw")][:N]]),
     }

@@ -37,10 +37,14 @@ def _rig_topics() -> dict:
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray, Int32MultiArray
 
-    return {contract.TRUE_JOINT_STATES: JointState, contract.ENCODER_COUNTS: Int32MultiArray,
-            contract.JOINT_STATES: JointState, contract.DEFAULT_COMMAND_TOPIC: Float64MultiArray,
-            contract.controller_topic(contract.CONTROLLER_TORQUE_RAW): Float64MultiArray,
-            contract.CLOCK: Clock}
+    return {
+        contract.TRUE_JOINT_STATES: JointState,
+        contract.ENCODER_COUNTS: Int32MultiArray,
+        contract.JOINT_STATES: JointState,
+        contract.DEFAULT_COMMAND_TOPIC: Float64MultiArray,
+        contract.controller_topic(contract.CONTROLLER_TORQUE_RAW): Float64MultiArray,
+        contract.CLOCK: Clock,
+    }
 
 
 class GraphMonitor:
@@ -63,8 +67,16 @@ class GraphMonitor:
         observer of each: the graph's outputs wait for it).
     """
 
-    def __init__(self, children, mode: str, domain_id, handlers=None, depth: int = contract.LOCKSTEP_QOS_DEPTH,
-                 observe_all: bool = False, name: str = "rig_run_monitor"):
+    def __init__(
+        self,
+        children,
+        mode: str,
+        domain_id,
+        handlers=None,
+        depth: int = contract.LOCKSTEP_QOS_DEPTH,
+        observe_all: bool = False,
+        name: str = "rig_run_monitor",
+    ):
         self.children, self.mode, self.domain_id = children, mode, domain_id
         self.handlers = dict(handlers or {})
         self.depth, self.observe_all, self.name = depth, observe_all, name
@@ -103,10 +115,12 @@ class GraphMonitor:
     def _callback(self, topic: str):
         handler, clock = self.handlers.get(topic), time.perf_counter_ns
         if topic == contract.DEFAULT_COMMAND_TOPIC:
+
             def on_command(data):
                 self.commands += 1
                 if handler is not None:
                     handler(clock(), data)
+
             return on_command
         if handler is None:
             return lambda data: None
@@ -122,8 +136,7 @@ class GraphMonitor:
         for topic in READ_IN_GRAPH:
             if node.count_publishers(topic) < 1 or node.count_subscribers(topic) < 1 + (topic in self._subscribed):
                 return False
-        return node.count_publishers(contract.TRUE_JOINT_STATES) >= 1 and (
-            self.commands > 0 or self.mode == "lockstep")
+        return node.count_publishers(contract.TRUE_JOINT_STATES) >= 1 and (self.commands > 0 or self.mode == "lockstep")
 
     def problem(self):
         """A one-line account of the first process that ended, or None while all run."""

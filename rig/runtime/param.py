@@ -30,8 +30,12 @@ def to_parameter_value(value, like=None):
         pv.type, pv.string_value = ParameterType.PARAMETER_STRING, value
     elif isinstance(value, list) and value and all(isinstance(v, bool) for v in value):
         pv.type, pv.bool_array_value = ParameterType.PARAMETER_BOOL_ARRAY, value
-    elif isinstance(value, list) and all(isinstance(v, int) and not isinstance(v, bool) for v in value) \
-            and want != ParameterType.PARAMETER_DOUBLE_ARRAY and value:
+    elif (
+        isinstance(value, list)
+        and all(isinstance(v, int) and not isinstance(v, bool) for v in value)
+        and want != ParameterType.PARAMETER_DOUBLE_ARRAY
+        and value
+    ):
         pv.type, pv.integer_array_value = ParameterType.PARAMETER_INTEGER_ARRAY, value
     elif isinstance(value, list) and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
         pv.type, pv.double_array_value = ParameterType.PARAMETER_DOUBLE_ARRAY, [float(v) for v in value]

@@ -29,8 +29,14 @@ def descriptor(param) -> ParameterDescriptor:
     """The ParameterDescriptor of one table row (``rig.base.params.Param``)."""
     text = f"{param.description} [{param.units}]" if param.units else param.description
     d = ParameterDescriptor(description=text, read_only=not param.runtime)
-    constraints = [c for c in (param.range_doc() if param.type in ("double_array", "string") else "",
-                               f"{param.size}: one value each" if param.size else "") if c]
+    constraints = [
+        c
+        for c in (
+            param.range_doc() if param.type in ("double_array", "string") else "",
+            f"{param.size}: one value each" if param.size else "",
+        )
+        if c
+    ]
     d.additional_constraints = "; ".join(constraints)
     if param.type == "int" and param.min is not None and param.max is not None:
         d.integer_range = [IntegerRange(from_value=int(param.min), to_value=int(param.max))]

@@ -152,10 +152,15 @@ class Diagnostics:
             values = {**values, **self.meter.values()}
         msg = DiagnosticArray()
         msg.header.stamp = self._wall.now().to_msg()
-        msg.status = [DiagnosticStatus(
-            level=bytes([int(level)]), name=self.name, message=message,
-            hardware_id=self.node.get_fully_qualified_name(),
-            values=[KeyValue(key=str(k), value=str(v)) for k, v in values.items()])]
+        msg.status = [
+            DiagnosticStatus(
+                level=bytes([int(level)]),
+                name=self.name,
+                message=message,
+                hardware_id=self.node.get_fully_qualified_name(),
+                values=[KeyValue(key=str(k), value=str(v)) for k, v in values.items()],
+            )
+        ]
         self.pub.publish(msg)
 
 
@@ -164,5 +169,5 @@ def log_rejection(node, rejections, what: str, reason: str) -> None:
     if rejections.reject(reason, time.monotonic()):
         n = rejections.take_unlogged()
         node.get_logger().warning(
-            f"dropped {n} malformed {what} message(s) since the last report (last: {reason}); "
-            f"{rejections.total} in all")
+            f"dropped {n} malformed {what} message(s) since the last report (last: {reason}); {rejections.total} in all"
+        )

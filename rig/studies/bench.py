@@ -52,6 +52,7 @@ SECTIONS = ("realtime", "lockstep", "batch")
 
 # -- machine ---------------------------------------------------------------------------------
 
+
 def machine() -> dict:
     cpu = platform.processor() or ""
     try:
@@ -65,11 +66,17 @@ def machine() -> dict:
         from importlib.metadata import version
 
         rclpy_version = version("ros-jazzy-rclpy")
-    except Exception:  # noqa: BLE001 - only a label
+    except Exception:
         rclpy_version = "unknown"
-    return {"cores": os.cpu_count(), "cpu_model": cpu, "python": platform.python_version(),
-            "rclpy_version": rclpy_version, "numpy": np.__version__, "platform": platform.platform(),
-            "load_average": [round(v, 2) for v in os.getloadavg()]}
+    return {
+        "cores": os.cpu_count(),
+        "cpu_model": cpu,
+        "python": platform.python_version(),
+        "rclpy_version": rclpy_version,
+        "numpy": np.__version__,
+        "platform": platform.platform(),
+        "load_average": [round(v, 2) for v in os.getloadavg()],
+    }
 
 
 def _pct(values, q):
@@ -77,6 +84,7 @@ def _pct(values, q):
 
 
 # -- 1. realtime -----------------------------------------------------------------------------
+
 
 def _proc_cpu_ticks(pid: int):
     try:
@@ -100,9 +108,16 @@ def realtime(config: str, duration_s: float, domain_id: int) -> dict:
     with tempfile.TemporaryDirectory(prefix="rig_bench_rt_") as tmp:
         tmp = Path(tmp)
         # A sample budget the window never reaches: the plant keeps stepping until stopped.
-        plan = GraphPlan(cfg_path=cfg_path, robot=robot, controller=values,
-                         n_samples=int(round(duration_s / T)) + 1000, mode="realtime", domain_id=domain_id,
-                         log_dir=tmp, bag_dir=tmp / "bag")
+        plan = GraphPlan(
+            cfg_path=cfg_path,
+            robot=robot,
+            controller=values,
+            n_samples=round(duration_s / T) + 1000,
+            mode="realtime",
+            domain_id=domain_id,
+            log_dir=tmp,
+            bag_dir=tmp / "bag",
+        )
         with started_graph(plan) as graph:
             data = _realtime_monitor(graph, domain_id, duration_s, T)
     return _realtime_figures(data, robot, values, T)
@@ -119,10 +134,15 @@ def _realtime_monitor(graph, domain_id: int, duration_s: float, T_s: float) -> d
         def handler(arrival_ns, data):
             if on["recording"]:
                 rec[key].append((arrival_ns, data))
+
         return handler
 
-    handlers = {contract.TRUE_JOINT_STATES: keep("truth"), contract.ENCODER_COUNTS: keep("counts"),
-                contract.JOINT_STATES: keep("estimate"), contract.DEFAULT_COMMAND_TOPIC: keep("command")}
+    handlers = {
+        contract.TRUE_JOINT_STATES: keep("truth"),
+        contract.ENCODER_COUNTS: keep("counts"),
+        contract.JOINT_STATES: keep("estimate"),
+        contract.DEFAULT_COMMAND_TOPIC: keep("command"),
+    }
     with GraphMonitor(graph.watched, "realtime", domain_id, handlers, depth=100, name="rig_bench_monitor") as mon:
         mon.subscribe(DiagnosticArray, contract.DIAGNOSTICS, _diagnostics_of(rec["diagnostics"]))
         problem = mon.wait_connected()
@@ -143,8 +163,14 @@ def _realtime_monitor(graph, domain_id: int, duration_s: float, T_s: float) -> d
         ticks1 = {name: _proc_cpu_ticks(pid) for name, pid in procs.items()}
         on["recording"] = False
         hz = os.sysconf("SC_CLK_TCK")
-        rec["cpu_percent"] = {name: (None if ticks0[name] is None or ticks1[name] is None
-                                     else 100.0 * (ticks1[name] - ticks0[name]) / hz / wall) for name in procs}
+        rec["cpu_percent"] = {
+            name: (
+                None
+                if ticks0[name] is None or ticks1[name] is None
+                else 100.0 * (ticks1[name] - ticks0[name]) / hz / wall
+            )
+            for name in procs
+        }
         rec["rss_mb"] = {name: _proc_rss_mb(pid) for name, pid in procs.items()}
         rec["wall_s"] = wall
         _decode(rec, round(T_s * 1e9))
@@ -154,11 +180,13 @@ def _realtime_monitor(graph, domain_id: int, duration_s: float, T_s: float) -> d
 def _diagnostics_of(reports: list):
     """A /diagnostics callback keeping (arrival [ns], node, values) of the nodes' period meters
     (rig/base/timing.py, reported about once a second)."""
+
     def on_diagnostics(msg):
         for status in msg.status:
             values = {kv.key: kv.value for kv in status.values}
             if "period_error_hist" in values:
                 reports.append((time.perf_counter_ns(), status.name.split(":")[0], values))
+
     return on_diagnostics
 
 
@@ -176,8 +204,9 @@ def _decode(rec: dict, period_ns: int) -> None:
         truth.append((arrival, k, tuple(m.position), tuple(m.effort)))
     rec["truth"] = truth
     rec["command"] = [(a, tuple(deserialize_message(d, Float64MultiArray).data)) for a, d in rec["command"]]
-    rec["estimate_stamp"] = [contract.stamp_to_ns(deserialize_message(d, JointState).header.stamp)
-                             for _, d in rec["estimate"]]
+    rec["estimate_stamp"] = [
+        contract.stamp_to_ns(deserialize_message(d, JointState).header.stamp) for _, d in rec["estimate"]
+    ]
     rec["estimate"] = [a for a, _ in rec["estimate"]]
     rec["counts"] = [a for a, _ in rec["counts"]]
 
@@ -188,9 +217,15 @@ def _period_stats(arrivals_ns, T_s) -> dict:
         return {"periods": 0}
     dt_us = np.diff(t) / 1e3
     err = np.abs(dt_us - T_s * 1e6)
-    return {"periods": int(len(dt_us)), "period_error_p50_us": _pct(err, 50), "period_error_p99_us": _pct(err, 99),
-            "period_error_max_us": float(err.max()), "late_periods": int(np.sum(dt_us > 2e6 * T_s)),
-            "mean_period_us": float(dt_us.mean()), "_errors_us": err.tolist()}
+    return {
+        "periods": len(dt_us),
+        "period_error_p50_us": _pct(err, 50),
+        "period_error_p99_us": _pct(err, 99),
+        "period_error_max_us": float(err.max()),
+        "late_periods": int(np.sum(dt_us > 2e6 * T_s)),
+        "mean_period_us": float(dt_us.mean()),
+        "_errors_us": err.tolist(),
+    }
 
 
 def _node_side_periods(rec) -> dict:
@@ -271,9 +306,11 @@ def _freshness(rec, robot, values, T):
 
 def _realtime_figures(rec, robot, values, T) -> dict:
     """The realtime section's figures from the monitor's records (module docstring, 1.)."""
-    nodes = {"robot_sim_node": _period_stats(rec["counts"], T),
-             "encoder_node": _period_stats(rec["estimate"], T),
-             "controller_node": _period_stats(rec["command"] and [a for a, _ in rec["command"]], T)}
+    nodes = {
+        "robot_sim_node": _period_stats(rec["counts"], T),
+        "encoder_node": _period_stats(rec["estimate"], T),
+        "controller_node": _period_stats(rec["command"] and [a for a, _ in rec["command"]], T),
+    }
     # The estimator stamps its estimate with its own clock: its period error as the node saw it.
     stamp_stats = _period_stats(rec["estimate_stamp"], T)
     node_side = _node_side_periods(rec)
@@ -286,8 +323,8 @@ def _realtime_figures(rec, robot, values, T) -> dict:
         "duration_s": rec["wall_s"],
         "period_error_p99_us": worst,
         "period_error_p99_note": "worst node, measured inside each node (rig/base/timing.py: steady clock at the "
-                                 "start of its 400 Hz callback): the upper edge of the histogram bin holding the "
-                                 "99th percentile",
+        "start of its 400 Hz callback): the upper edge of the histogram bin holding the "
+        "99th percentile",
         "late_periods": int(sum(s.get("late_periods", 0) for s in node_side.values())) if node_side else None,
         "node_side": node_side,
         "arrival_period_error_p99_us": arrival_worst,
@@ -295,9 +332,11 @@ def _realtime_figures(rec, robot, values, T) -> dict:
         "fresh_fraction": fresh / ticks if ticks else None,
         "stale_fraction": stale / ticks if ticks else None,
         "unmatched_fraction": unmatched / ticks if ticks else None,
-        "latency_p50_us": _pct(latency, 50), "latency_p99_us": _pct(latency, 99),
+        "latency_p50_us": _pct(latency, 50),
+        "latency_p99_us": _pct(latency, 99),
         "latency_max_us": float(max(latency)) if latency else None,
-        "cpu_percent": rec["cpu_percent"], "rss_mb": rec["rss_mb"],
+        "cpu_percent": rec["cpu_percent"],
+        "rss_mb": rec["rss_mb"],
         "per_node": nodes,
         "estimator_stamp_period": stamp_stats,
         "samples_seen": len(ks),
@@ -307,9 +346,24 @@ def _realtime_figures(rec, robot, values, T) -> dict:
 
 # -- 2. lockstep -----------------------------------------------------------------------------
 
+
 def _timed_run(config, duration_s, composed, domain_id) -> float:
-    cmd = [sys.executable, "-m", "rig.cli", "run", "--mode", "lockstep", "--no-record", "--json",
-           "--config", config, "--duration", str(duration_s), "--domain-id", str(domain_id)]
+    cmd = [
+        sys.executable,
+        "-m",
+        "rig.cli",
+        "run",
+        "--mode",
+        "lockstep",
+        "--no-record",
+        "--json",
+        "--config",
+        config,
+        "--duration",
+        str(duration_s),
+        "--domain-id",
+        str(domain_id),
+    ]
     if composed:
         cmd.append("--composed")
     t0 = time.perf_counter()
@@ -328,12 +382,15 @@ def lockstep(config, short_s, long_s, domain_id) -> dict:
         dw = w_long - w_short
         out[key] = (long_s - short_s) / dw if dw > 0 else None
         out[key.replace("rtf", "wall_s")] = {f"{short_s}s": w_short, f"{long_s}s": w_long}
-    out["method"] = (f"rig run --mode lockstep [--composed] --no-record for {short_s} s and {long_s} s of "
-                     "simulated time; RTF = difference of simulated times / difference of wall times")
+    out["method"] = (
+        f"rig run --mode lockstep [--composed] --no-record for {short_s} s and {long_s} s of "
+        "simulated time; RTF = difference of simulated times / difference of wall times"
+    )
     return out
 
 
 # -- 3. batch ---------------------------------------------------------------------------------
+
 
 @functools.lru_cache(maxsize=4)
 def _experiment(config):
@@ -362,17 +419,25 @@ def sweep(config, runs_timed: int) -> dict:
     with ProcessPoolExecutor(workers) as pool:
         walls = list(pool.map(_sweep_one, [(config, g) for g in gains], chunksize=max(1, runs_timed // (8 * workers))))
     wall = time.perf_counter() - t0
-    return {"runs_timed": runs_timed, "workers": workers, "wall_s_timed": wall,
-            "sweep_1000_wall_s": wall * 1000.0 / runs_timed,
-            "extrapolated": runs_timed != 1000,
-            "throughput_sim_s_per_wall_s": 5.0 * runs_timed / wall,
-            "mean_run_wall_s": float(np.mean(walls))}
+    return {
+        "runs_timed": runs_timed,
+        "workers": workers,
+        "wall_s_timed": wall,
+        "sweep_1000_wall_s": wall * 1000.0 / runs_timed,
+        "extrapolated": runs_timed != 1000,
+        "throughput_sim_s_per_wall_s": 5.0 * runs_timed / wall,
+        "mean_run_wall_s": float(np.mean(walls)),
+    }
 
 
 def _frictionless(exp_robot) -> dict:
     n = exp_robot["n"]
-    return {"viscous_nms_per_rad": [0.0] * n, "coulomb_nm": [0.0] * n, "static_nm": [0.0] * n,
-            "stribeck_velocity_rad_per_s": [1.0] * n}
+    return {
+        "viscous_nms_per_rad": [0.0] * n,
+        "coulomb_nm": [0.0] * n,
+        "static_nm": [0.0] * n,
+        "stribeck_velocity_rad_per_s": [1.0] * n,
+    }
 
 
 def solve_ivp_peer(config, duration_s: float, friction: dict):
@@ -384,18 +449,19 @@ def solve_ivp_peer(config, duration_s: float, friction: dict):
     from robot_sim_node.dynamics import build_model
     from robot_sim_node.encoder import quantize
 
-
     exp = load_experiment(config)
     robot = exp.robot
     n, T, cpr = robot["n"], robot["sample_period_s"], robot["counts_per_rev"]
     model = build_model(robot)
     if exp.plant["gravity_nm"] is not None:
         model.gravity_nm = np.asarray(exp.plant["gravity_nm"], dtype=float)
-    fv, fc, fs, vs = (np.asarray(friction[k], dtype=float) for k in
-                      ("viscous_nms_per_rad", "coulomb_nm", "static_nm", "stribeck_velocity_rad_per_s"))
+    fv, fc, fs, vs = (
+        np.asarray(friction[k], dtype=float)
+        for k in ("viscous_nms_per_rad", "coulomb_nm", "static_nm", "stribeck_velocity_rad_per_s")
+    )
     lim = np.asarray(robot["torque_limit_nm"], dtype=float)
     est, reg = BackwardDifference(cpr, T), regulator(exp.controller, robot)
-    N = int(round(duration_s / T))
+    N = round(duration_s / T)
     x = np.zeros(2 * n)
     qs = np.empty((N + 1, n))
     t0 = time.perf_counter()
@@ -406,7 +472,7 @@ def solve_ivp_peer(config, duration_s: float, friction: dict):
 
         def f(_t, y, tau=tau):
             q, v = y[:n], y[n:]
-            u = tau - (fv * v + np.sign(v) * (fc + (fs - fc) * np.exp(-(v / vs) ** 2)))
+            u = tau - (fv * v + np.sign(v) * (fc + (fs - fc) * np.exp(-((v / vs) ** 2))))
             return np.concatenate((v, model.forward_dynamics(q, v, u)))
 
         x = solve_ivp(f, (0.0, T), x, method="RK45", rtol=1e-8, atol=1e-10).y[:, -1]
@@ -417,8 +483,11 @@ def solve_ivp_peer(config, duration_s: float, friction: dict):
 def batch(config, quick: bool, runs_timed: int) -> dict:
 
     single = [run_experiment(config, duration_s=5.0).wall_s for _ in range(2 if quick else 3)]
-    out = {"rtf_single": 5.0 / min(single), "single_5s_wall_s": min(single),
-           "note_single": "min of repeated 5 s runs of rig/engines/batch.py run_experiment (the loop only)"}
+    out = {
+        "rtf_single": 5.0 / min(single),
+        "single_5s_wall_s": min(single),
+        "note_single": "min of repeated 5 s runs of rig/engines/batch.py run_experiment (the loop only)",
+    }
     out.update(sweep(config, runs_timed))
     # Peer and accuracy, on the frictionless plant (solve_ivp has no stick-slip model).
     exp = load_experiment(config)
@@ -432,19 +501,25 @@ def batch(config, quick: bool, runs_timed: int) -> dict:
         return np.vstack([r.q, r.q_final[None, :]])
 
     q_ref = traj(ref)
-    out.update({
-        "peer": "scipy.integrate.solve_ivp RK45 rtol 1e-8 atol 1e-10, restarted at every 2.5 ms sample",
-        "peer_duration_s": dur, "peer_plant": "frictionless (same M, C, g; same quantisation, estimator, law)",
-        "wall_s_engine": ours.wall_s, "wall_s_solve_ivp": wall_peer, "wall_s_reference": ref.wall_s,
-        "speedup_vs_solve_ivp": wall_peer / ours.wall_s,
-        "max_error_vs_reference_rad": float(np.abs(traj(ours) - q_ref).max()),
-        "solve_ivp_max_error_vs_reference_rad": float(np.abs(q_peer - q_ref).max()),
-        "reference": "the plant's RK4 at h = 1e-5 s (substeps 250)",
-    })
+    out.update(
+        {
+            "peer": "scipy.integrate.solve_ivp RK45 rtol 1e-8 atol 1e-10, restarted at every 2.5 ms sample",
+            "peer_duration_s": dur,
+            "peer_plant": "frictionless (same M, C, g; same quantisation, estimator, law)",
+            "wall_s_engine": ours.wall_s,
+            "wall_s_solve_ivp": wall_peer,
+            "wall_s_reference": ref.wall_s,
+            "speedup_vs_solve_ivp": wall_peer / ours.wall_s,
+            "max_error_vs_reference_rad": float(np.abs(traj(ours) - q_ref).max()),
+            "solve_ivp_max_error_vs_reference_rad": float(np.abs(q_peer - q_ref).max()),
+            "reference": "the plant's RK4 at h = 1e-5 s (substeps 250)",
+        }
+    )
     return out
 
 
 # -- the command -----------------------------------------------------------------------------
+
 
 def plot_period_errors(result: dict, folder: Path) -> Path:
     import matplotlib
@@ -458,7 +533,12 @@ def plot_period_errors(result: dict, folder: Path) -> Path:
     for name, s in result["realtime"]["per_node"].items():
         err = np.asarray(s.get("_errors_us", []))
         if len(err):
-            ax.hist(np.maximum(err, 1.0), bins=bins, histtype="step", label=f"{name} (p99 {s['period_error_p99_us']:.0f} µs)")
+            ax.hist(
+                np.maximum(err, 1.0),
+                bins=bins,
+                histtype="step",
+                label=f"{name} (p99 {s['period_error_p99_us']:.0f} µs)",
+            )
     ax.axvline(250, color="k", ls="--", lw=0.8, label="target p99 250 µs")
     ax.set_xscale("log")
     ax.set_yscale("log")
@@ -473,8 +553,16 @@ def plot_period_errors(result: dict, folder: Path) -> Path:
     return path
 
 
-def run_bench(sections=SECTIONS, quick: bool = False, config: str = DEFAULT_CONFIG, realtime_s=None,
-              sweep_runs=None, domain_id=None, plots=None, say=None) -> dict:
+def run_bench(
+    sections=SECTIONS,
+    quick: bool = False,
+    config: str = DEFAULT_CONFIG,
+    realtime_s=None,
+    sweep_runs=None,
+    domain_id=None,
+    plots=None,
+    say=None,
+) -> dict:
     """Run the chosen sections (module docstring); returns the report (keys with ``_``: raw data).
 
     ``realtime_s``, ``sweep_runs``: override the section lengths (default by ``quick``);
@@ -484,8 +572,12 @@ def run_bench(sections=SECTIONS, quick: bool = False, config: str = DEFAULT_CONF
     say = say or (lambda msg: None)
     domain_id = domain_id if domain_id is not None else pick_domain_id()
     t0 = time.perf_counter()
-    result = {"command": "rig bench" + (" --quick" if quick else ""), "quick": quick,
-              "machine": machine(), "started_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
+    result = {
+        "command": "rig bench" + (" --quick" if quick else ""),
+        "quick": quick,
+        "machine": machine(),
+        "started_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+    }
     if "batch" in sections:
         say("batch engine ...")
         result["batch"] = batch(config, quick, sweep_runs or (200 if quick else 1000))

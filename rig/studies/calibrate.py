@@ -68,6 +68,7 @@ def default_output() -> Path:
 
 # -- the model of a reading -------------------------------------------------------------
 
+
 def plant_overrides(reading: str, x, base_friction: dict) -> dict:
     """Plant overrides (friction section, true gravity) of a reading's parameter vector."""
     f = {k: [float(v) for v in vals] for k, vals in base_friction.items()}
@@ -141,8 +142,9 @@ class Problem:
             self.runs += 1
             if self.progress:
                 self.progress(self.reading, self.runs)
-            self._cache[key] = run_experiment(exp or self.t1, law=law, plant_overrides=self.overrides(x),
-                                              substeps=substeps or self.substeps)
+            self._cache[key] = run_experiment(
+                exp or self.t1, law=law, plant_overrides=self.overrides(x), substeps=substeps or self.substeps
+            )
         return self._cache[key]
 
     def parts(self, x):
@@ -178,8 +180,9 @@ def fit(reading, target2_weight, max_evals=40, progress=None):
 
     prob = Problem(reading, target2_weight, progress=progress)
     lo, hi = bounds(reading)
-    res = least_squares(prob.residuals, prob.start(), bounds=(lo, hi), method="trf", diff_step=1e-3,
-                        x_scale="jac", max_nfev=max_evals)
+    res = least_squares(
+        prob.residuals, prob.start(), bounds=(lo, hi), method="trf", diff_step=1e-3, x_scale="jac", max_nfev=max_evals
+    )
     return prob, [float(v) for v in res.x], res
 
 
@@ -194,7 +197,8 @@ def validate(prob, x, substeps=None) -> dict:
     for law in ("he1", "he2", "he3", "pd"):
         r = prob.simulate(x, law=law, substeps=substeps)
         out[law] = {
-            "l2_0_5_deg": r.l2_0_5_deg, "paper_l2_0_5_deg": res[law]["l2_0_5_deg"],
+            "l2_0_5_deg": r.l2_0_5_deg,
+            "paper_l2_0_5_deg": res[law]["l2_0_5_deg"],
             "l2_0_5_rel_pct": relative_pct(r.l2_0_5_deg, res[law]["l2_0_5_deg"]),
             "steady_error_deg": [float(v) for v in r.steady_error_deg],
             "paper_steady_error_deg": list(res[law]["steady_error_deg"]),
@@ -205,23 +209,40 @@ def validate(prob, x, substeps=None) -> dict:
 
 def report_reading(prob, x, res, elapsed) -> dict:
     sim, r1, st, r2 = prob.parts(x)
-    names = {"friction": ["coulomb_base_nm", "coulomb_shoulder_nm", "coulomb_elbow_nm"],
-             "gravity": ["gravity_a_nm", "gravity_b_nm", "coulomb_base_nm"]}[prob.reading]
+    names = {
+        "friction": ["coulomb_base_nm", "coulomb_shoulder_nm", "coulomb_elbow_nm"],
+        "gravity": ["gravity_a_nm", "gravity_b_nm", "coulomb_base_nm"],
+    }[prob.reading]
     return {
         "reading": prob.reading,
         "parameters": dict(zip(names, x)),
         "overrides": prob.overrides(x),
-        "pd_45_45_90": {"emulated_steady_error_deg": sim, "paper_steady_error_deg": list(prob.e1),
-                        "residual_pct": [100 * v for v in r1]},
-        "pd_135_70_110_static": {"rest_error_deg": st, "paper_steady_error_deg": list(prob.e2),
-                                 "residual_pct": [100 * v for v in r2]},
-        "cost": float(res.cost), "nfev": int(res.nfev), "status": int(res.status),
-        "plant_runs": prob.runs, "seconds": elapsed,
+        "pd_45_45_90": {
+            "emulated_steady_error_deg": sim,
+            "paper_steady_error_deg": list(prob.e1),
+            "residual_pct": [100 * v for v in r1],
+        },
+        "pd_135_70_110_static": {
+            "rest_error_deg": st,
+            "paper_steady_error_deg": list(prob.e2),
+            "residual_pct": [100 * v for v in r2],
+        },
+        "cost": float(res.cost),
+        "nfev": int(res.nfev),
+        "status": int(res.status),
+        "plant_runs": prob.runs,
+        "seconds": elapsed,
     }
 
 
-def calibrate(reading: str = "auto", target2_weight: float = 0.25, max_evals: int = 40, out=None,
-              write: bool = True, progress=None) -> dict:
+def calibrate(
+    reading: str = "auto",
+    target2_weight: float = 0.25,
+    max_evals: int = 40,
+    out=None,
+    write: bool = True,
+    progress=None,
+) -> dict:
     """Fit the readings, compare them on the HE indices, write the chosen one; the report.
 
     ``reading``: ``auto`` (fit both, keep the one with the smaller validation RMS) or one
@@ -229,7 +250,7 @@ def calibrate(reading: str = "auto", target2_weight: float = 0.25, max_evals: in
     ``progress(reading, plant_runs)`` is called at every plant run.
     """
     fits = {}
-    for name in (READINGS if reading == "auto" else (reading,)):
+    for name in READINGS if reading == "auto" else (reading,):
         t0 = time.perf_counter()
         prob, x, res = fit(name, target2_weight, max_evals, progress)
         x = [_sig(v) for v in x]  # what gets written is what gets reported
@@ -242,9 +263,12 @@ def calibrate(reading: str = "auto", target2_weight: float = 0.25, max_evals: in
     # The predictions stored with the calibration, at the experiment's own substeps.
     final = prob.simulate(x, substeps=prob.t1.plant["substeps"])
     rep["stored_prediction"] = {
-        "config": T1, "law": "pd", "substeps": prob.t1.plant["substeps"],
+        "config": T1,
+        "law": "pd",
+        "substeps": prob.t1.plant["substeps"],
         "steady_error_deg": [float(v) for v in final.steady_error_deg],
-        "l2_0_5_deg": final.l2_0_5_deg, "l2_4_5_deg": final.l2_4_5_deg,
+        "l2_0_5_deg": final.l2_0_5_deg,
+        "l2_4_5_deg": final.l2_4_5_deg,
     }
     report = {"chosen": chosen, "target2_weight": target2_weight, "readings": {k: v[2] for k, v in fits.items()}}
     if write:
@@ -272,11 +296,16 @@ def write_calibration(path, report) -> None:
             "validation_45_45_90": {k: v for k, v in rep["validation"].items()},
             "stored_prediction": rep["stored_prediction"],
         },
-        "alternatives": {k: {"parameters": v["parameters"],
-                             "pd_45_45_90_residual_pct": v["pd_45_45_90"]["residual_pct"],
-                             "pd_135_70_110_static_residual_pct": v["pd_135_70_110_static"]["residual_pct"],
-                             "validation_score_rms_pct": v["validation"]["score_rms_pct"]}
-                         for k, v in report["readings"].items() if k != report["chosen"]},
+        "alternatives": {
+            k: {
+                "parameters": v["parameters"],
+                "pd_45_45_90_residual_pct": v["pd_45_45_90"]["residual_pct"],
+                "pd_135_70_110_static_residual_pct": v["pd_135_70_110_static"]["residual_pct"],
+                "validation_score_rms_pct": v["validation"]["score_rms_pct"],
+            }
+            for k, v in report["readings"].items()
+            if k != report["chosen"]
+        },
     }
     header = (
         f"# Plant calibration of {ROBOT}, written by `rig calibrate` (rig/studies/calibrate.py); do not edit by hand.\n"
@@ -300,5 +329,3 @@ def _plain(obj):
     if hasattr(obj, "item"):
         return obj.item()
     return obj
-
-

@@ -9,9 +9,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-
-from rig.base.robots import read_yaml
 from rig.base.errors import ConfigError
+from rig.base.robots import read_yaml
 
 PACKAGED = Path(__file__).resolve().parents[1] / "data" / "papers.yaml"
 

@@ -33,21 +33,31 @@ from rig.engines.experiment import load_experiment
 from rig.studies.papers import load_papers, terneus_target
 
 EXPERIMENTS = {
-    "terneus": (("buap_45_45_90", ("he1", "he2", "he3", "pd")),
-                ("buap_135_70_110", ("he1", "he2", "he3", "pd"))),
+    "terneus": (("buap_45_45_90", ("he1", "he2", "he3", "pd")), ("buap_135_70_110", ("he1", "he2", "he3", "pd"))),
     "sanchez": (("sanchez_2dof", ("pd", "psi")),),
 }
 #: What a real rig varies from run to run (see rig.engines.batch): the true start anywhere inside
 #: the zero count, ±2 % friction per joint and run, drive noise 0.2 % of peak torque (1σ).
 DEFAULT_INFLUENCES = {"q0_dither_counts": 1.0, "friction_variation": 0.02, "torque_noise_frac": 0.002}
-ROW_KEYS = ("paper", "target_deg", "law", "l2_0_5_deg", "l2_4_5_deg", "steady_error_deg",
-            "paper_l2_0_5_deg", "paper_l2_4_5_deg", "spread_pct")
+ROW_KEYS = (
+    "paper",
+    "target_deg",
+    "law",
+    "l2_0_5_deg",
+    "l2_4_5_deg",
+    "steady_error_deg",
+    "paper_l2_0_5_deg",
+    "paper_l2_4_5_deg",
+    "spread_pct",
+)
 
 
 # -- pieces ------------------------------------------------------------------------------
 
-def influences_of(no_influences: bool = False, q0_dither_counts=None, friction_variation=None,
-               torque_noise_frac=None) -> dict:
+
+def influences_of(
+    no_influences: bool = False, q0_dither_counts=None, friction_variation=None, torque_noise_frac=None
+) -> dict:
     """The runs' stochastic influences: :data:`DEFAULT_INFLUENCES` with the given ones
     replaced (None keeps the default); ``{}`` with ``no_influences``.
 
@@ -59,8 +69,11 @@ def influences_of(no_influences: bool = False, q0_dither_counts=None, friction_v
     if no_influences:
         return {}
     out = dict(DEFAULT_INFLUENCES)
-    for key, value in (("q0_dither_counts", q0_dither_counts), ("friction_variation", friction_variation),
-                       ("torque_noise_frac", torque_noise_frac)):
+    for key, value in (
+        ("q0_dither_counts", q0_dither_counts),
+        ("friction_variation", friction_variation),
+        ("torque_noise_frac", torque_noise_frac),
+    ):
         if value is not None:
             out[key] = value
     Influences.of(out)
@@ -77,11 +90,19 @@ def paper_figures(papers: dict, paper: str, target_deg, law: str) -> dict:
     if paper == "terneus":
         entry = terneus_target(papers, target_deg)["results"][law]
         spread = papers["terneus_hyperbolic_family"]["claims"]["run_to_run_spread_pct"].get(law)
-        return {"paper_l2_0_5_deg": entry["l2_0_5_deg"], "paper_l2_4_5_deg": entry["l2_4_5_deg"],
-                "paper_steady_error_deg": list(entry["steady_error_deg"]), "paper_spread_pct": spread}
+        return {
+            "paper_l2_0_5_deg": entry["l2_0_5_deg"],
+            "paper_l2_4_5_deg": entry["l2_4_5_deg"],
+            "paper_steady_error_deg": list(entry["steady_error_deg"]),
+            "paper_spread_pct": spread,
+        }
     entry = papers["sanchez_2dof_simulator"]["results"][law]
-    return {"paper_l2_0_5_deg": entry["l2_deg"], "paper_l2_4_5_deg": None,
-            "paper_steady_error_deg": None, "paper_spread_pct": None}
+    return {
+        "paper_l2_0_5_deg": entry["l2_deg"],
+        "paper_l2_4_5_deg": None,
+        "paper_steady_error_deg": None,
+        "paper_spread_pct": None,
+    }
 
 
 def make_row(paper, config, law, results, figures) -> dict:
@@ -90,19 +111,26 @@ def make_row(paper, config, law, results, figures) -> dict:
     steady = np.array([r.steady_error_deg for r in results]).mean(axis=0)
     mean = float(l2a.mean())
     row = {
-        "paper": paper, "target_deg": [float(v) for v in results[0].target_deg], "law": law,
-        "l2_0_5_deg": mean, "l2_4_5_deg": float(l2b.mean()),
+        "paper": paper,
+        "target_deg": [float(v) for v in results[0].target_deg],
+        "law": law,
+        "l2_0_5_deg": mean,
+        "l2_4_5_deg": float(l2b.mean()),
         "steady_error_deg": [float(v) for v in steady],
-        "paper_l2_0_5_deg": figures["paper_l2_0_5_deg"], "paper_l2_4_5_deg": figures["paper_l2_4_5_deg"],
+        "paper_l2_0_5_deg": figures["paper_l2_0_5_deg"],
+        "paper_l2_4_5_deg": figures["paper_l2_4_5_deg"],
         "spread_pct": float(100.0 * np.abs(l2a - mean).max() / mean) if mean > 0 else 0.0,
     }
-    row.update({
-        "paper_steady_error_deg": figures["paper_steady_error_deg"],
-        "paper_spread_pct": figures["paper_spread_pct"],
-        "l2_0_5_rel_pct": relative_pct(row["l2_0_5_deg"], row["paper_l2_0_5_deg"]),
-        "l2_4_5_rel_pct": relative_pct(row["l2_4_5_deg"], row["paper_l2_4_5_deg"]),
-        "runs": len(results), "config": config,
-    })
+    row.update(
+        {
+            "paper_steady_error_deg": figures["paper_steady_error_deg"],
+            "paper_spread_pct": figures["paper_spread_pct"],
+            "l2_0_5_rel_pct": relative_pct(row["l2_0_5_deg"], row["paper_l2_0_5_deg"]),
+            "l2_4_5_rel_pct": relative_pct(row["l2_4_5_deg"], row["paper_l2_4_5_deg"]),
+            "runs": len(results),
+            "config": config,
+        }
+    )
     return row
 
 
@@ -116,8 +144,18 @@ def _short(path) -> str:
 
 # -- the command ---------------------------------------------------------------------------
 
-def reproduce(papers_chosen, runs, seed=0, influences=None, calibration="auto", duration_s=5.0,
-              via_graph=False, progress=None, keep=False):
+
+def reproduce(
+    papers_chosen,
+    runs,
+    seed=0,
+    influences=None,
+    calibration="auto",
+    duration_s=5.0,
+    via_graph=False,
+    progress=None,
+    keep=False,
+):
     """Run the experiments; returns (rows, {(config, law): [Result, ...]} if keep, notes)."""
     papers = load_papers()
     run = runner(via_graph)
@@ -126,13 +164,21 @@ def reproduce(papers_chosen, runs, seed=0, influences=None, calibration="auto", 
         for config, laws in EXPERIMENTS[paper]:
             exp = load_experiment(config)
             overrides, cal_path = calibration_for(exp.robot["name"], calibration)
-            notes.append(f"{config}: plant = robot file {exp.robot['name']}"
-                         + (f" + calibration {_short(cal_path)}" if cal_path else " (uncalibrated)"))
+            notes.append(
+                f"{config}: plant = robot file {exp.robot['name']}"
+                + (f" + calibration {_short(cal_path)}" if cal_path else " (uncalibrated)")
+            )
             for law in laws:
                 results = []
                 for i in range(runs):
-                    r = run(exp, law=law, duration_s=duration_s, seed=seed + i, influences=influences or None,
-                            plant_overrides=overrides)
+                    r = run(
+                        exp,
+                        law=law,
+                        duration_s=duration_s,
+                        seed=seed + i,
+                        influences=influences or None,
+                        plant_overrides=overrides,
+                    )
                     results.append(r)
                     if progress:
                         progress.step(f"{paper} {config} {law} run {i + 1}/{runs}")
@@ -149,6 +195,7 @@ def reproduce(papers_chosen, runs, seed=0, influences=None, calibration="auto", 
 
 
 # -- output --------------------------------------------------------------------------------
+
 
 def target_label(v) -> str:
     """A target as ``[45,45,90]`` [deg]."""
@@ -187,7 +234,9 @@ def improvements(rows):
     s = _by(rows, "sanchez")
     if "pd" in s and "psi" in s:
         ours = improvement_pct(s["psi"]["l2_0_5_deg"], s["pd"]["l2_0_5_deg"])
-        out.append(f"psi better than PD on the 2-DOF rig {target_label(s['pd']['target_deg'])}: {ours:.1f}% (paper 21.6%)")
+        out.append(
+            f"psi better than PD on the 2-DOF rig {target_label(s['pd']['target_deg'])}: {ours:.1f}% (paper 21.6%)"
+        )
     return out
 
 
@@ -201,22 +250,39 @@ def checks(rows):
         l = {k: b[k]["l2_0_5_deg"] for k in b}
         close = abs(l["he1"] - l["he2"]) / min(l["he1"], l["he2"]) <= 0.05
         ok = close and max(l["he1"], l["he2"]) < l["he3"] < l["pd"]
-        out.append((ok, f"{target_label(t)}: HE1 ~ HE2 (within 5%) < HE3 < PD in L2 0-5 s: "
-                        f"{l['he1']:.2f}, {l['he2']:.2f}, {l['he3']:.2f}, {l['pd']:.2f}"))
+        out.append(
+            (
+                ok,
+                f"{target_label(t)}: HE1 ~ HE2 (within 5%) < HE3 < PD in L2 0-5 s: "
+                f"{l['he1']:.2f}, {l['he2']:.2f}, {l['he3']:.2f}, {l['pd']:.2f}",
+            )
+        )
         st = {k: improvement_pct(b[k]["l2_4_5_deg"], b["pd"]["l2_4_5_deg"]) for k in ("he1", "he2", "he3")}
-        out.append((all(v >= 90 for v in st.values()),
-                    f"{target_label(t)}: stationary (4-5 s) HE at least 90% better than PD: "
-                    + ", ".join(f"{k.upper()} {v:.0f}%" for k, v in st.items())))
+        out.append(
+            (
+                all(v >= 90 for v in st.values()),
+                f"{target_label(t)}: stationary (4-5 s) HE at least 90% better than PD: "
+                + ", ".join(f"{k.upper()} {v:.0f}%" for k, v in st.items()),
+            )
+        )
         if t == [45.0, 45.0, 90.0]:
             rel = {k: b[k]["l2_0_5_rel_pct"] for k in ("he1", "he2", "he3")}
-            out.append((all(abs(v) <= 15 for v in rel.values()),
-                        f"{target_label(t)}: every HE L2 0-5 s within 15% of the paper: "
-                        + ", ".join(f"{k.upper()} {v:+.1f}%" for k, v in rel.items())))
+            out.append(
+                (
+                    all(abs(v) <= 15 for v in rel.values()),
+                    f"{target_label(t)}: every HE L2 0-5 s within 15% of the paper: "
+                    + ", ".join(f"{k.upper()} {v:+.1f}%" for k, v in rel.items()),
+                )
+            )
             pd = b["pd"]
             rel = [relative_pct(o, p) for o, p in zip(pd["steady_error_deg"], pd["paper_steady_error_deg"])]
-            out.append((all(abs(v) <= 10 for v in rel),
-                        f"{target_label(t)}: PD steady errors within 10% of the paper: "
-                        + ", ".join(f"{v:+.1f}%" for v in rel)))
+            out.append(
+                (
+                    all(abs(v) <= 10 for v in rel),
+                    f"{target_label(t)}: PD steady errors within 10% of the paper: "
+                    + ", ".join(f"{v:+.1f}%" for v in rel),
+                )
+            )
     s = _by(rows, "sanchez")
     if "pd" in s and "psi" in s:
         imp = improvement_pct(s["psi"]["l2_0_5_deg"], s["pd"]["l2_0_5_deg"])

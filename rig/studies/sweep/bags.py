@@ -34,8 +34,10 @@ def save_bags(out: Path, rows, spec: Spec, k: int, file=None) -> list:
             result = result_of(run)
             again = measure(result, spec.robot)
             if again["l2_0_5_deg"] != row["l2_0_5_deg"]:
-                print(f"note: run {row['run_id']} re-ran to L2 0-5 s {again['l2_0_5_deg']} (table: "
-                      f"{row['l2_0_5_deg']})", file=file)
+                print(
+                    f"note: run {row['run_id']} re-ran to L2 0-5 s {again['l2_0_5_deg']} (table: {row['l2_0_5_deg']})",
+                    file=file,
+                )
             path = out / "bags" / f"best{rank}_{row['experiment']}_{row['law']}_p{row['point']}_s{row['seed']}"
             if path.exists():
                 shutil.rmtree(path)

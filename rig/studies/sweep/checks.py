@@ -30,7 +30,7 @@ def number(path, key, v, lo=None, hi=None, integer=False, positive=False):
         raise ConfigError(path, key, f"expected {'an integer' if integer else 'a finite number'}, got {v!r}")
     if positive and not v > 0:
         raise ConfigError(path, key, f"must be > 0, got {v!r}")
-    if lo is not None and v < lo or hi is not None and v > hi:
+    if (lo is not None and v < lo) or (hi is not None and v > hi):
         raise ConfigError(path, key, f"must lie in [{lo}, {hi}], got {v!r}")
     return int(v) if integer else float(v)
 

@@ -28,17 +28,18 @@ from rig.studies.sweep.table import PartWriter, columns, consolidate, read_table
 class Outcome:
     """What :func:`sweep` did."""
 
-    rows: list           # the whole table, in run order
-    ran: int             # runs executed by this call
-    skipped: int         # runs found in the output (--resume)
-    total: int           # runs of the spec
+    rows: list  # the whole table, in run order
+    ran: int  # runs executed by this call
+    skipped: int  # runs found in the output (--resume)
+    total: int  # runs of the spec
     wall_s: float
     pool: str
     interrupted: bool = False
 
 
-def sweep(spec: Spec, out, workers=None, scheduler=None, resume=False, limit=None, chunk=None,
-          progress=True, stream=None) -> Outcome:
+def sweep(
+    spec: Spec, out, workers=None, scheduler=None, resume=False, limit=None, chunk=None, progress=True, stream=None
+) -> Outcome:
     """Run a sweep into the folder ``out``; see the module docstring.
 
     Parameters
@@ -60,7 +61,7 @@ def sweep(spec: Spec, out, workers=None, scheduler=None, resume=False, limit=Non
     runs = expand(spec)
     todo, skipped = _todo(runs, out, resume, limit)
     t0 = time.monotonic()
-    pool = Pool(workers, scheduler) if todo else None   # before anything is written: it may fail
+    pool = Pool(workers, scheduler) if todo else None  # before anything is written: it may fail
     out.mkdir(parents=True, exist_ok=True)
     if spec.raw:
         (out / "spec.yaml").write_text(yaml.safe_dump(spec.raw, sort_keys=False))
@@ -73,7 +74,7 @@ def sweep(spec: Spec, out, workers=None, scheduler=None, resume=False, limit=Non
             drive.run()
     except KeyboardInterrupt:
         interrupted = True
-    except Exception as exc:  # noqa: BLE001 - a lost worker, a scheduler gone: keep what finished, say how to go on
+    except Exception as exc:
         failure = exc
     finally:
         writer.flush()
@@ -82,23 +83,33 @@ def sweep(spec: Spec, out, workers=None, scheduler=None, resume=False, limit=Non
             pool.close(cancel=True)
     rows = consolidate(out, spec, runs)
     if failure is not None:
-        raise RuntimeError(f"the sweep stopped: {one_line(failure)}; {len(rows)} of {len(runs)} runs are in "
-                           f"{out}: --resume continues") from failure
-    return Outcome(rows=rows, ran=drive.done, skipped=skipped, total=len(runs), wall_s=time.monotonic() - t0,
-                   pool=pool.description if pool else "-", interrupted=interrupted)
+        raise RuntimeError(
+            f"the sweep stopped: {one_line(failure)}; {len(rows)} of {len(runs)} runs are in {out}: --resume continues"
+        ) from failure
+    return Outcome(
+        rows=rows,
+        ran=drive.done,
+        skipped=skipped,
+        total=len(runs),
+        wall_s=time.monotonic() - t0,
+        pool=pool.description if pool else "-",
+        interrupted=interrupted,
+    )
 
 
 def _todo(runs, out: Path, resume: bool, limit) -> tuple:
     """(the runs to execute now, how many are in ``out`` already); refuses a used ``out`` without resume."""
     have = read_table(out) if out.exists() else []
     if have and not resume:
-        raise RuntimeError(f"{out} already holds results of a sweep ({len(have)} runs): "
-                           "--resume to continue it, or choose another --out")
+        raise RuntimeError(
+            f"{out} already holds results of a sweep ({len(have)} runs): "
+            "--resume to continue it, or choose another --out"
+        )
     done = {r["run_key"] for r in have}
     todo = [r for r in runs if r["run_key"] not in done]
     skipped = len(runs) - len(todo)
     if limit is not None:
-        todo = todo[:max(0, int(limit))]
+        todo = todo[: max(0, int(limit))]
     return todo, skipped
 
 
@@ -116,10 +127,10 @@ class _Drive:
     def __init__(self, pool: Pool, todo, writer: PartWriter, bar: Progress, chunk=None):
         self.pool, self.todo, self.writer, self.bar, self.chunk = pool, todo, writer, bar, chunk
         self.done = 0
-        self.pending = {}        # future -> its submission number (chunks are collected in that order)
+        self.pending = {}  # future -> its submission number (chunks are collected in that order)
         self.pos = 0
         self.submitted = 0
-        self.per_run_s = None    # measured wall time of one run on a worker [s]
+        self.per_run_s = None  # measured wall time of one run on a worker [s]
 
     def size(self) -> int:
         """Runs in the next chunk."""
@@ -128,12 +139,12 @@ class _Drive:
         if self.per_run_s is None:
             return 1
         by_time = int(self.TARGET_TASK_S / max(self.per_run_s, 1e-6))
-        by_share = math.ceil((len(self.todo) - self.pos) / (2 * self.pool.slots))   # never starve a worker
+        by_share = math.ceil((len(self.todo) - self.pos) / (2 * self.pool.slots))  # never starve a worker
         return max(1, min(256, by_time, by_share))
 
     def collect(self, fut) -> None:
         self.pending.pop(fut)
-        rows = fut.result()   # run_one never raises: an exception here is a lost worker or Ctrl-C
+        rows = fut.result()  # run_one never raises: an exception here is a lost worker or Ctrl-C
         self.done += len(rows)
         walls = [r["wall_s"] for r in rows if r.get("wall_s")]
         if walls:
@@ -146,7 +157,7 @@ class _Drive:
         try:
             while self.pos < len(self.todo) or self.pending:
                 while self.pos < len(self.todo) and len(self.pending) < 2 * self.pool.slots:
-                    part = self.todo[self.pos:self.pos + self.size()]
+                    part = self.todo[self.pos : self.pos + self.size()]
                     self.pos += len(part)
                     self.pending[self.pool.executor.submit(run_chunk, part)] = self.submitted
                     self.submitted += 1

@@ -51,10 +51,18 @@ def expand(spec: Spec) -> list:
                 for point, values in todo:
                     settings = _settings(spec, exp, target, law, values)
                     for seed in spec.seeds:
-                        run = {"run_id": len(runs), "point": point, "experiment": label, "law": law,
-                               "seed": int(seed), "values": dict(values), **settings,
-                               "duration_s": spec.duration_s, "substeps": spec.substeps,
-                               "overrides": spec.overrides}
+                        run = {
+                            "run_id": len(runs),
+                            "point": point,
+                            "experiment": label,
+                            "law": law,
+                            "seed": int(seed),
+                            "values": dict(values),
+                            **settings,
+                            "duration_s": spec.duration_s,
+                            "substeps": spec.substeps,
+                            "overrides": spec.overrides,
+                        }
                         ident = {k: run[k] for k in IDENTITY}
                         ident["experiment"] = exp_digest
                         ident["values"] = run["values"]  # baseline ({}) and a grid point equal to it stay apart
@@ -69,8 +77,11 @@ def _settings(spec: Spec, exp, target, law: str, values: dict) -> dict:
     controller = {"law": law, "target_deg": [float(v) for v in target]}
     for name in gain_parameters(law).values():
         controller[name] = [float(v) for v in exp.controller[name]]
-    out = {"controller": controller, "friction_scale": float(exp.plant["friction_scale"]),
-           "influences": dict(spec.influences)}
+    out = {
+        "controller": controller,
+        "friction_scale": float(exp.plant["friction_scale"]),
+        "influences": dict(spec.influences),
+    }
     pars = {p.name: p for p in spec.parameters}
     for pname, v in values.items():
         node, name = pars[pname].node_name(law)

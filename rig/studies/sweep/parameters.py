@@ -49,7 +49,7 @@ class NodeParameter:
 
     node: str
     name: str
-    type: str                  # "string", "integer", "double" or "double[]" (one per joint)
+    type: str  # "string", "integer", "double" or "double[]" (one per joint)
     lo: float | tuple | None
     hi: float | tuple | None
     units: str
@@ -83,8 +83,9 @@ def node_parameter(node: str, name: str, robot: dict) -> NodeParameter | None:
         return None
     kind = _SWEEP_TYPE[row.type]
     if node == CONTROLLER and name == "target_deg":
-        return NodeParameter(node, name, kind, tuple(robot["position_min_deg"]),
-                             tuple(robot["position_max_deg"]), row.units)
+        return NodeParameter(
+            node, name, kind, tuple(robot["position_min_deg"]), tuple(robot["position_max_deg"]), row.units
+        )
     return NodeParameter(node, name, kind, row.min, row.max, row.units, tuple(row.choices or ()))
 
 
@@ -106,9 +107,9 @@ class Parameter:
     """One varied quantity: ``name`` as written in the spec (``kv_nm[0]``)."""
 
     name: str
-    key: str                 # kv_nm, target_deg, friction_scale, torque_noise_frac, ...
+    key: str  # kv_nm, target_deg, friction_scale, torque_noise_frac, ...
     joint: int | None
-    kind: str                # values | linspace | logspace | uniform | loguniform
+    kind: str  # values | linspace | logspace | uniform | loguniform
     args: list
 
     def grid(self) -> list:
@@ -182,20 +183,34 @@ def _name_of(path, key, pname: str, robot: dict, laws: list) -> tuple:
             raise ConfigError(path, key, f"joint index {joint} out of range (the robot has {n} joints: 0..{n - 1})")
         missing = [law for law in laws if base != "target_deg" and base not in gains[law]]
         if missing:
-            raise ConfigError(path, key, f"{base} is not a gain of law {missing[0]} "
-                                         f"(its gains: {', '.join(sorted(gains[missing[0]]))})")
+            raise ConfigError(
+                path,
+                key,
+                f"{base} is not a gain of law {missing[0]} (its gains: {', '.join(sorted(gains[missing[0]]))})",
+            )
     else:
         known = sorted(set().union(*gains.values()))
-        raise ConfigError(path, key, "unknown parameter (gains of the swept laws: " + ", ".join(known)
-                          + "; target_deg[j], " + ", ".join(PLANT_PARAMETERS) + ")")
+        raise ConfigError(
+            path,
+            key,
+            "unknown parameter (gains of the swept laws: "
+            + ", ".join(known)
+            + "; target_deg[j], "
+            + ", ".join(PLANT_PARAMETERS)
+            + ")",
+        )
     return base, joint
 
 
 def _values_of(path, key, body, sample: str) -> tuple:
     """(kind, args) of a parameter's body ``{kind: args}``, args parsed and checked."""
     if not isinstance(body, dict) or len(body) != 1:
-        raise ConfigError(path, key, "expected exactly one of values: [...], linspace: [lo, hi, num], "
-                                     "logspace: [lo, hi, num], uniform: [lo, hi], loguniform: [lo, hi]")
+        raise ConfigError(
+            path,
+            key,
+            "expected exactly one of values: [...], linspace: [lo, hi, num], "
+            "logspace: [lo, hi, num], uniform: [lo, hi], loguniform: [lo, hi]",
+        )
     ((kind, args),) = body.items()
     kkey = f"{key}.{kind}"
     if kind not in GRID_KINDS + RANDOM_KINDS:
@@ -210,8 +225,11 @@ def _values_of(path, key, body, sample: str) -> tuple:
     elif kind in ("linspace", "logspace"):
         if len(args) != 3:
             raise ConfigError(path, kkey, f"expected [lo, hi, num], got {args!r}")
-        args = [number(path, kkey, args[0]), number(path, kkey, args[1]),
-                number(path, kkey, args[2], lo=1, hi=100000, integer=True)]
+        args = [
+            number(path, kkey, args[0]),
+            number(path, kkey, args[1]),
+            number(path, kkey, args[2], lo=1, hi=100000, integer=True),
+        ]
         if args[2] > 1 and args[0] == args[1]:
             raise ConfigError(path, kkey, "lo == hi gives one value num times")
     else:

@@ -28,8 +28,15 @@ def point_stats(rows, spec: Spec) -> list:
     out = []
     for (label, law, point), rs in groups.items():
         ok = [r for r in rs if r["status"] == "ok"]
-        entry = {"group": label, "law": law, "point": point, "runs": len(rs), "ok": len(ok),
-                 "values": {p.name: rs[0].get(p.name) for p in spec.parameters}, "gains": rs[0].get("gains")}
+        entry = {
+            "group": label,
+            "law": law,
+            "point": point,
+            "runs": len(rs),
+            "ok": len(ok),
+            "values": {p.name: rs[0].get(p.name) for p in spec.parameters},
+            "gains": rs[0].get("gains"),
+        }
         for c in INDEX_COLUMNS:
             vals = [r[c] for r in ok if r[c] is not None]
             entry[c] = sum(vals) / len(vals) if vals and len(ok) == len(rs) else None

@@ -26,13 +26,14 @@ def write_plots(out: Path, rows, spec: Spec) -> list:
 
     out.mkdir(parents=True, exist_ok=True)
     stats = point_stats(rows, spec)
-    groups = list(dict.fromkeys(s["group"] for s in stats))      # in run order
+    groups = list(dict.fromkeys(s["group"] for s in stats))  # in run order
     laws = list(dict.fromkeys(s["law"] for s in stats))
     files = []
     if spec.heatmap and groups:
         for idx in spec.plot_index:
-            fig, axes = plt.subplots(len(groups), len(laws), figsize=(5.0 * len(laws), 4.2 * len(groups)),
-                                     squeeze=False)
+            fig, axes = plt.subplots(
+                len(groups), len(laws), figsize=(5.0 * len(laws), 4.2 * len(groups)), squeeze=False
+            )
             for ax, (group, law) in zip(axes.flat, [(g, law) for g in groups for law in laws], strict=True):
                 _heatmap_panel(fig, ax, stats, spec, idx, group, law)
             files.append(_save(plt, fig, out / f"heatmap_{idx}.png"))
@@ -74,8 +75,9 @@ def _heatmap_panel(fig, ax, stats, spec: Spec, idx: str, group: str, law: str) -
             title += f", mean of {len(spec.seeds)} seeds"
     else:
         vals = np.array([s[idx] for s in ok])
-        im = ax.scatter([s["values"][x] for s in ok], [s["values"][y] for s in ok], c=vals, s=14,
-                        cmap="viridis_r", norm=_norm(vals))
+        im = ax.scatter(
+            [s["values"][x] for s in ok], [s["values"][y] for s in ok], c=vals, s=14, cmap="viridis_r", norm=_norm(vals)
+        )
         for p, setter in ((pars[x], ax.set_xscale), (pars[y], ax.set_yscale)):
             if p.kind in ("logspace", "loguniform"):
                 setter("log")
@@ -101,9 +103,10 @@ def _grid_image(ax, ok, idx: str, xs: list, ys: list, x: str, y: str):
         for i in range(len(ys)):
             for j in range(len(xs)):
                 if np.isfinite(grid[i, j]):
-                    light = im.norm(grid[i, j]) > 0.5   # viridis_r: high values are dark
-                    ax.text(j, i, f"{grid[i, j]:.3g}", ha="center", va="center", fontsize=7,
-                            color="w" if light else "k")
+                    light = im.norm(grid[i, j]) > 0.5  # viridis_r: high values are dark
+                    ax.text(
+                        j, i, f"{grid[i, j]:.3g}", ha="center", va="center", fontsize=7, color="w" if light else "k"
+                    )
     return im
 
 
@@ -111,15 +114,35 @@ def _pareto_law(ax, stats, law: str, color: str) -> None:
     """One law's points of one target, its Pareto front and its baseline (a star)."""
     pts = [s for s in stats if s["point"] >= 0 and s["l2_4_5_deg"] is not None and s["l2_0_5_deg"] is not None]
     if pts:
-        ax.scatter([s["l2_0_5_deg"] for s in pts], [s["l2_4_5_deg"] for s in pts], s=10,
-                   alpha=0.45, color=color, label=law.upper())
+        ax.scatter(
+            [s["l2_0_5_deg"] for s in pts],
+            [s["l2_4_5_deg"] for s in pts],
+            s=10,
+            alpha=0.45,
+            color=color,
+            label=law.upper(),
+        )
         front = pareto(pts)
-        ax.plot([s["l2_0_5_deg"] for s in front], [s["l2_4_5_deg"] for s in front], "-o", ms=4,
-                color=color, label=f"{law.upper()} Pareto front")
+        ax.plot(
+            [s["l2_0_5_deg"] for s in front],
+            [s["l2_4_5_deg"] for s in front],
+            "-o",
+            ms=4,
+            color=color,
+            label=f"{law.upper()} Pareto front",
+        )
     for b in (s for s in stats if s["point"] < 0):
         if b["l2_4_5_deg"] is not None:
-            ax.scatter([b["l2_0_5_deg"]], [b["l2_4_5_deg"]], marker="*", s=180, color=color,
-                       edgecolor="k", label=f"{law.upper()} baseline (the file's gains)", zorder=5)
+            ax.scatter(
+                [b["l2_0_5_deg"]],
+                [b["l2_4_5_deg"]],
+                marker="*",
+                s=180,
+                color=color,
+                edgecolor="k",
+                label=f"{law.upper()} baseline (the file's gains)",
+                zorder=5,
+            )
 
 
 def _norm(values):

@@ -35,8 +35,10 @@ class Progress:
         width = 30
         filled = int(width * self.done / max(1, self.total))
         bad = sum(v for k, v in self.counts.items() if k != "ok")
-        return (f"[{'#' * filled}{'.' * (width - filled)}] {self.done}/{self.total} runs, {el:.0f} s, "
-                f"{rate:.2f} runs/s, ETA {_duration(eta)}" + (f", {bad} not ok" if bad else ""))
+        return (
+            f"[{'#' * filled}{'.' * (width - filled)}] {self.done}/{self.total} runs, {el:.0f} s, "
+            f"{rate:.2f} runs/s, ETA {_duration(eta)}" + (f", {bad} not ok" if bad else "")
+        )
 
     def draw(self, force=False) -> None:
         if not self.enabled:

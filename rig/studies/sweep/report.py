@@ -18,9 +18,12 @@ def report(outcome: Outcome, spec: Spec, file=None) -> None:
     for r in rows:
         counts[r["status"]] = counts.get(r["status"], 0) + 1
     rate = outcome.ran / outcome.wall_s if outcome.wall_s > 0 and outcome.ran else 0.0
-    print(f"{spec.name}: {outcome.total} runs in the spec; {outcome.ran} run now on {outcome.pool} "
-          f"in {outcome.wall_s:.1f} s ({rate:.2f} runs/s), {outcome.skipped} found in the output; "
-          + ", ".join(f"{v} {k}" for k, v in counts.items()), file=file)
+    print(
+        f"{spec.name}: {outcome.total} runs in the spec; {outcome.ran} run now on {outcome.pool} "
+        f"in {outcome.wall_s:.1f} s ({rate:.2f} runs/s), {outcome.skipped} found in the output; "
+        + ", ".join(f"{v} {k}" for k, v in counts.items()),
+        file=file,
+    )
     done = len([r for r in rows if r.get("run_id") is not None])
     if outcome.interrupted or done < outcome.total:
         print(f"{outcome.total - done} runs not done yet: rig sweep ... --resume continues", file=file)
@@ -28,8 +31,10 @@ def report(outcome: Outcome, spec: Spec, file=None) -> None:
     for label, g in best(stats, spec.objective, spec.best).items():
         _group(label, g, [s for s in stats if s["group"] == label], spec, file)
     for r in [r for r in rows if r["status"] != "ok"][:5]:
-        print(f"  run {r['run_id']} ({r['law']}, point {r['point']}, seed {r['seed']}): {r['status']}: "
-              f"{r['message']}", file=file)
+        print(
+            f"  run {r['run_id']} ({r['law']}, point {r['point']}, seed {r['seed']}): {r['status']}: {r['message']}",
+            file=file,
+        )
 
 
 def _group(label, g, stats, spec: Spec, file) -> None:
@@ -44,14 +49,17 @@ def _group(label, g, stats, spec: Spec, file) -> None:
         if base and base[obj]:
             rel = f"  ({relative_pct(s[obj], base[obj]):+.1f}% vs baseline {s['law']})"
         mark = "*" if base and dominates(s, base) else " "
-        print(f"  {i:2d}.{mark}{s['law']:4s}  {_indices(s)}  point {s['point']}: {_fmt_values(s['values'])}{rel}",
-              file=file)
+        print(
+            f"  {i:2d}.{mark}{s['law']:4s}  {_indices(s)}  point {s['point']}: {_fmt_values(s['values'])}{rel}",
+            file=file,
+        )
     for b in g["baseline"]:
         pts = [s for s in stats if s["law"] == b["law"] and s["point"] >= 0]
         if pts and b["l2_4_5_deg"] is not None:
             k = sum(dominates(s, b) for s in pts)
-            print(f"  {k} of {len(pts)} {b['law']} points (*) beat its baseline on both L2 0-5 s and "
-                  f"L2 4-5 s", file=file)
+            print(
+                f"  {k} of {len(pts)} {b['law']} points (*) beat its baseline on both L2 0-5 s and L2 4-5 s", file=file
+            )
 
 
 def _indices(s) -> str:

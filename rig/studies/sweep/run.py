@@ -37,14 +37,25 @@ def experiment_of(run):
 
 def result_of(run):
     """The engine call: a run dict → :class:`rig.engines.batch.Result` (used for rows and for bags)."""
-    return run_experiment(experiment_of(run), duration_s=run["duration_s"], seed=run["seed"],
-                          influences=run["influences"] or None, plant_overrides=run["overrides"],
-                          substeps=run["substeps"])
+    return run_experiment(
+        experiment_of(run),
+        duration_s=run["duration_s"],
+        seed=run["seed"],
+        influences=run["influences"] or None,
+        plant_overrides=run["overrides"],
+        substeps=run["substeps"],
+    )
 
 
 def _row_head(run) -> dict:
-    row = {"run_id": run["run_id"], "run_key": run["run_key"], "point": run["point"],
-           "experiment": run["experiment"], "law": run["law"], "seed": run["seed"]}
+    row = {
+        "run_id": run["run_id"],
+        "run_key": run["run_key"],
+        "point": run["point"],
+        "experiment": run["experiment"],
+        "law": run["law"],
+        "seed": run["seed"],
+    }
     for j, v in enumerate(run["controller"]["target_deg"]):
         row[f"target_deg[{j}]"] = v
     row.update(run["values"])
@@ -80,13 +91,18 @@ def measure(result, robot) -> dict:
     if outside.any():
         k, j = map(int, np.argwhere(outside)[0])
         far = deg[:, j][np.argmax(np.abs(deg[:, j]))]
-        out.update(status="diverged",
-                   message=f"{robot['joint_names'][j]} left its travel [{lo[j]:g}, {hi[j]:g}] deg at "
-                           f"t = {k * result.period_s:.3f} s (reached {far:.1f} deg)")
+        out.update(
+            status="diverged",
+            message=f"{robot['joint_names'][j]} left its travel [{lo[j]:g}, {hi[j]:g}] deg at "
+            f"t = {k * result.period_s:.3f} s (reached {far:.1f} deg)",
+        )
     idx = result.indices()
     out.update({c: idx[c] for c in INDEX_COLUMNS})
-    per_joint = (idx["steady_error_deg"], metrics.peak_torque_nm(result.tau_applied),
-                 metrics.raw_limit_fraction(result.tau_raw, robot["torque_limit_nm"]))
+    per_joint = (
+        idx["steady_error_deg"],
+        metrics.peak_torque_nm(result.tau_applied),
+        metrics.raw_limit_fraction(result.tau_raw, robot["torque_limit_nm"]),
+    )
     for j in range(n):
         for name, values in zip(JOINT_COLUMNS, per_joint, strict=True):
             out[f"{name}[{j}]"] = float(values[j])
@@ -119,7 +135,7 @@ def run_one(run) -> dict:
         result = result_of(run)
         row.update(measure(result, run["exp"].robot))
         row["gains"] = json.dumps(result.gains, separators=(",", ":"))
-    except Exception as exc:  # noqa: BLE001 - recorded in the table, not dropped
+    except Exception as exc:
         row.update(status="error", message=one_line(exc))
         row["gains"] = None
     row["wall_s"] = time.perf_counter() - t0

@@ -34,9 +34,9 @@ class Spec:
     path: str
     name: str
     robot: dict
-    experiments: list            # [(label, Experiment)]
-    laws: list | None            # None: each experiment's own law
-    targets: list | None         # None: each experiment's own target
+    experiments: list  # [(label, Experiment)]
+    laws: list | None  # None: each experiment's own law
+    targets: list | None  # None: each experiment's own target
     duration_s: float
     calibration: str
     overrides: dict | None
@@ -47,11 +47,11 @@ class Spec:
     sample: str
     count: int
     sample_seed: int
-    parameters: list             # [Parameter]
+    parameters: list  # [Parameter]
     objective: str
     best: int
-    heatmap: list | None         # [x, y] parameter names
-    plot_index: list             # the indices drawn as heatmaps
+    heatmap: list | None  # [x, y] parameter names
+    plot_index: list  # the indices drawn as heatmaps
     raw: dict = field(default_factory=dict)
 
 
@@ -80,10 +80,10 @@ class Key:
 
     name: str
     type: str
-    default: object              # the value used when the key is absent, or a Derived
-    allowed: object              # the values (a tuple) or Range it may take, or a text saying which
+    default: object  # the value used when the key is absent, or a Derived
+    allowed: object  # the values (a tuple) or Range it may take, or a text saying which
     description: str
-    check: Callable              # (Context, Key, value) -> parsed value
+    check: Callable  # (Context, Key, value) -> parsed value
 
 
 @dataclass
@@ -91,7 +91,7 @@ class Context:
     """What a key's check sees: the spec file, its folder, and the keys parsed before it."""
 
     path: str
-    folder: Path | None          # relative paths in the spec are also looked up here (None: a mapping)
+    folder: Path | None  # relative paths in the spec are also looked up here (None: a mapping)
     got: dict = field(default_factory=dict)
 
     def error(self, key: str, problem: str) -> ConfigError:
@@ -117,6 +117,7 @@ def absent(value) -> bool:
 
 
 # -- the checks, one per key ------------------------------------------------------------------
+
 
 def _name(ctx, key, v):
     if absent(v):
@@ -251,8 +252,10 @@ def _seeds(ctx, key, v):
         if "count" not in v:
             raise ctx.error("seeds.count", "missing")
         return list(range(start, start + number(ctx.path, "seeds.count", v["count"], lo=1, hi=100000, integer=True)))
-    seeds = [number(ctx.path, f"seeds[{i}]", s, lo=0, integer=True)
-             for i, s in enumerate(one_or_list(ctx.path, "seeds", v, int))]
+    seeds = [
+        number(ctx.path, f"seeds[{i}]", s, lo=0, integer=True)
+        for i, s in enumerate(one_or_list(ctx.path, "seeds", v, int))
+    ]
     unique(ctx.path, "seeds", seeds, "a seed")
     return seeds
 
@@ -297,8 +300,9 @@ def _parameters(ctx, key, v):
     if not isinstance(v, dict):
         raise ctx.error("parameters", f"expected a mapping of parameter names to values, got {v!r}")
     laws = ctx.laws()
-    return [parse_parameter(ctx.path, name, body, ctx.got["robot"], laws, ctx.got["sample"])
-            for name, body in v.items()]
+    return [
+        parse_parameter(ctx.path, name, body, ctx.got["robot"], laws, ctx.got["sample"]) for name, body in v.items()
+    ]
 
 
 def _index(ctx, name, v):
@@ -341,45 +345,101 @@ def _plots(ctx, key, v):
     index = [index] if isinstance(index, str) else index
     if not isinstance(index, list) or not index:
         raise ctx.error("plots.index", f"expected an index or a list of them, got {index!r}")
-    return heatmap, [_index(ctx, f"plots.index[{i}]" if len(index) > 1 else "plots.index", pi)
-                     for i, pi in enumerate(index)]
+    return heatmap, [
+        _index(ctx, f"plots.index[{i}]" if len(index) > 1 else "plots.index", pi) for i, pi in enumerate(index)
+    ]
 
 
 #: The schema: every key of a spec, in the order the loader checks them.
 KEYS = (
-    Key("name", "str", Derived("the spec file's name"), "letters, digits, '_', '.', '-'",
-        "the sweep's name (default --out: sweeps/<name>)", _name),
-    Key("experiments", "list[str]", Derived("required"), "experiment files under config/ or paths",
-        "each brings its robot, target, law and gains (the baseline)", _experiments),
-    Key("robot", "str", Derived("the experiments' robot"), "the experiments' robot",
-        "checked against the experiments (one robot per sweep)", _robot),
-    Key("laws", "list[str]", Derived("each experiment's law"), node_parameter(CONTROLLER, "law", {}).choices,
-        "laws to run", _laws),
-    Key("targets", "list[list[float]]", Derived("each experiment's target"), "n angles inside the joint travel",
-        "q_d [deg] to run", _targets),
+    Key(
+        "name",
+        "str",
+        Derived("the spec file's name"),
+        "letters, digits, '_', '.', '-'",
+        "the sweep's name (default --out: sweeps/<name>)",
+        _name,
+    ),
+    Key(
+        "experiments",
+        "list[str]",
+        Derived("required"),
+        "experiment files under config/ or paths",
+        "each brings its robot, target, law and gains (the baseline)",
+        _experiments,
+    ),
+    Key(
+        "robot",
+        "str",
+        Derived("the experiments' robot"),
+        "the experiments' robot",
+        "checked against the experiments (one robot per sweep)",
+        _robot,
+    ),
+    Key(
+        "laws",
+        "list[str]",
+        Derived("each experiment's law"),
+        node_parameter(CONTROLLER, "law", {}).choices,
+        "laws to run",
+        _laws,
+    ),
+    Key(
+        "targets",
+        "list[list[float]]",
+        Derived("each experiment's target"),
+        "n angles inside the joint travel",
+        "q_d [deg] to run",
+        _targets,
+    ),
     Key("duration_s", "float", 5.0, Range(0, 600, open_lo=True), "length of each run [s]", _duration),
-    Key("calibration", "str", "auto", "auto, none or a calibration file", "plant calibration (as rig reproduce)",
-        _calibration),
-    Key("substeps", "int", Derived("the experiment's"), Range(*node_parameter(PLANT, "substeps", {}).bounds()),
-        "RK4 substeps per sample", _substeps),
-    Key("influences", "dict[str, float]", {}, ", ".join(INFLUENCE_PARAMETERS) + " (the plant's ranges)",
-        "run-to-run influences of the batch engine", _influences),
-    Key("seeds", "list[int] | {start, count}", [0], "integers >= 0, each once", "seeds of the influences",
-        _seeds),
-    Key("baseline", "bool", True, (True, False), "also run each case with the file's own gains (point -1)",
-        _baseline),
+    Key(
+        "calibration",
+        "str",
+        "auto",
+        "auto, none or a calibration file",
+        "plant calibration (as rig reproduce)",
+        _calibration,
+    ),
+    Key(
+        "substeps",
+        "int",
+        Derived("the experiment's"),
+        Range(*node_parameter(PLANT, "substeps", {}).bounds()),
+        "RK4 substeps per sample",
+        _substeps,
+    ),
+    Key(
+        "influences",
+        "dict[str, float]",
+        {},
+        ", ".join(INFLUENCE_PARAMETERS) + " (the plant's ranges)",
+        "run-to-run influences of the batch engine",
+        _influences,
+    ),
+    Key("seeds", "list[int] | {start, count}", [0], "integers >= 0, each once", "seeds of the influences", _seeds),
+    Key("baseline", "bool", True, (True, False), "also run each case with the file's own gains (point -1)", _baseline),
     Key("sample", "str", "grid", ("grid", "random"), "every combination, or count random points", _sample),
-    Key("count", "int", Derived("required for sample: random"), Range(1, 10_000_000), "random points to draw",
-        _count),
-    Key("seed", "int", Derived("0 for sample: random"), "integers >= 0", "seed of the random points",
-        _seed),
-    Key("parameters", "dict[str, {kind: args}]", {}, "gains, target_deg[j], friction_scale, influences",
-        "what to vary", _parameters),
-    Key("objective", "str", "l2_0_5_deg", INDEX_COLUMNS, "what the best points are ranked by",
-        _objective),
+    Key("count", "int", Derived("required for sample: random"), Range(1, 10_000_000), "random points to draw", _count),
+    Key("seed", "int", Derived("0 for sample: random"), "integers >= 0", "seed of the random points", _seed),
+    Key(
+        "parameters",
+        "dict[str, {kind: args}]",
+        {},
+        "gains, target_deg[j], friction_scale, influences",
+        "what to vary",
+        _parameters,
+    ),
+    Key("objective", "str", "l2_0_5_deg", INDEX_COLUMNS, "what the best points are ranked by", _objective),
     Key("best", "int", 5, Range(1, 1000), "how many best points to print per target", _best),
-    Key("plots", "{heatmap: [X, Y], index: NAME | [NAME]}", {}, "varied parameters, indices",
-        "what --plots draws (default: the first two parameters, the objective)", _plots),
+    Key(
+        "plots",
+        "{heatmap: [X, Y], index: NAME | [NAME]}",
+        {},
+        "varied parameters, indices",
+        "what --plots draws (default: the first two parameters, the objective)",
+        _plots,
+    ),
 )
 
 
@@ -389,10 +449,14 @@ def _random_needs_parameters(ctx):
 
 
 def _seeds_must_differ(ctx):
-    if len(ctx.got["seeds"]) > 1 and not any(v > 0 for v in ctx.got["influences"].values()) and not any(
-            p.key in INFLUENCE_PARAMETERS for p in ctx.got["parameters"]):
-        raise ctx.error("seeds", "several seeds with every influence off give identical runs: "
-                                 "set influences, or one seed")
+    if (
+        len(ctx.got["seeds"]) > 1
+        and not any(v > 0 for v in ctx.got["influences"].values())
+        and not any(p.key in INFLUENCE_PARAMETERS for p in ctx.got["parameters"])
+    ):
+        raise ctx.error(
+            "seeds", "several seeds with every influence off give identical runs: set influences, or one seed"
+        )
 
 
 #: Rules that span keys, run after the key they follow in :data:`KEYS`.
@@ -429,12 +493,30 @@ def load_spec(source) -> Spec:
 def _spec_of(ctx, data) -> Spec:
     g = ctx.got
     (cal_path, overrides), (heatmap, plot_index) = g["calibration"], g["plots"]
-    return Spec(path=ctx.path, name=g["name"], robot=g["robot"], experiments=g["experiments"], laws=g["laws"],
-                targets=g["targets"], duration_s=g["duration_s"], calibration=cal_path or "none",
-                overrides=overrides, substeps=g["substeps"], influences=g["influences"], seeds=g["seeds"],
-                baseline=g["baseline"], sample=g["sample"], count=g["count"], sample_seed=g["seed"],
-                parameters=g["parameters"], objective=g["objective"], best=g["best"], heatmap=heatmap,
-                plot_index=plot_index, raw=data)
+    return Spec(
+        path=ctx.path,
+        name=g["name"],
+        robot=g["robot"],
+        experiments=g["experiments"],
+        laws=g["laws"],
+        targets=g["targets"],
+        duration_s=g["duration_s"],
+        calibration=cal_path or "none",
+        overrides=overrides,
+        substeps=g["substeps"],
+        influences=g["influences"],
+        seeds=g["seeds"],
+        baseline=g["baseline"],
+        sample=g["sample"],
+        count=g["count"],
+        sample_seed=g["seed"],
+        parameters=g["parameters"],
+        objective=g["objective"],
+        best=g["best"],
+        heatmap=heatmap,
+        plot_index=plot_index,
+        raw=data,
+    )
 
 
 def _check_cases(ctx, spec: Spec) -> None:

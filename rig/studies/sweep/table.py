@@ -28,8 +28,14 @@ PARTS = "parts"
 def columns(spec: Spec) -> list:
     """(name, arrow type name) of every column, in table order."""
     n = spec.robot["n"]
-    cols = [("run_id", "int64"), ("run_key", "string"), ("point", "int64"), ("experiment", "string"),
-            ("law", "string"), ("seed", "int64")]
+    cols = [
+        ("run_id", "int64"),
+        ("run_key", "string"),
+        ("point", "int64"),
+        ("experiment", "string"),
+        ("law", "string"),
+        ("seed", "int64"),
+    ]
     cols += [(f"target_deg[{j}]", "float64") for j in range(n)]
     cols += [(p.name, "float64") for p in spec.parameters if p.name not in {c for c, _ in cols}]
     cols += [("status", "string"), ("message", "string")] + [(c, "float64") for c in INDEX_COLUMNS]
@@ -75,8 +81,7 @@ def write_csv(rows, cols, path: Path) -> None:
         w = csv.writer(fh)
         w.writerow(names)
         for r in rows:
-            w.writerow(["" if r.get(c) is None else (repr(r[c]) if isinstance(r[c], float) else r[c])
-                        for c in names])
+            w.writerow(["" if r.get(c) is None else (repr(r[c]) if isinstance(r[c], float) else r[c]) for c in names])
 
 
 class PartWriter:
@@ -120,6 +125,6 @@ def consolidate(out: Path, spec: Spec, runs) -> list:
     if parts.is_dir():
         for p in parts.glob("part-*.parquet"):
             p.unlink()
-        with contextlib.suppress(OSError):   # not empty: something else was put there
+        with contextlib.suppress(OSError):  # not empty: something else was put there
             parts.rmdir()
     return rows
