@@ -1,5 +1,7 @@
-"""Shared fixtures. Tests that start ROS processes use ``graph``: its own domain id,
-localhost-only discovery, and every process stopped at the end, pass or fail."""
+"""Shared fixtures. A test that starts ROS processes takes ``domain_id`` (or ``graph``, which
+uses it): its own domain id with localhost-only discovery; at the end every process of
+the graph is stopped, pass or fail, no process on the domain may remain, and the Fast DDS
+shared-memory files that killed processes left are removed (test/helpers.py)."""
 
 import sys
 from pathlib import Path
@@ -8,12 +10,19 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from rosgraph import Graph, fresh_domain_id  # noqa: E402
+from helpers import Graph, fresh_domain_id, processes_on_domain, stale_shm_cleanup, wait_for
+
+#: How long processes of a finished test may take to exit [s].
+EXIT_TIMEOUT_S = 15.0
 
 
 @pytest.fixture
 def domain_id():
-    return fresh_domain_id()
+    domain = fresh_domain_id()
+    with stale_shm_cleanup():
+        yield domain
+        wait_for(lambda: not processes_on_domain(domain), EXIT_TIMEOUT_S,
+                 what=f"every process on domain {domain} to exit")
 
 
 @pytest.fixture

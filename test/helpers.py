@@ -1,33 +1,46 @@
-"""Helpers for tests that start real ROS processes.
+"""The one helpers module of the suite: waits, domain ids, processes, leftovers.
 
-Each test gets its own ROS_DOMAIN_ID and localhost-only discovery (see
-:func:`rig.base.processes.ros_env`), waits on conditions with timeouts, and stops every
-process it started (the ``graph`` fixture in conftest.py does it even on failure).
+- :func:`wait_for` waits on a condition with a timeout (never a bare sleep as synchronisation).
+- :func:`fresh_domain_id` gives each ROS test its own ROS_DOMAIN_ID in :data:`DOMAIN_RANGE`
+  (locked for the life of the test process, and checked free on this machine), and
+  :func:`ros_env` (from :mod:`rig.base.processes`) adds localhost-only discovery.
+- :class:`Graph` starts the rig's node processes of one test and an rclpy probe node,
+  and stops them all (the ``graph`` fixture in conftest.py does it even on failure);
+  :func:`popen` and :func:`kill` do the same for a bare subprocess.
+- :func:`processes_on_domain` and :func:`stale_shm_cleanup` are the checks that nothing is
+  left behind: no process on the test's domain, no orphaned ``/dev/shm/fastrtps_*`` file.
 """
 
 from __future__ import annotations
 
-import itertools
+import contextlib
 import os
+import subprocess
+import sys
 import time
+from pathlib import Path
 
 from rig.base import contract
-from rig.base.processes import executable, ros_env, start, stop
-from rig.base.robots import config_dir
+from rig.base.processes import executable, pick_domain_id, ros_env, start, stop
+from rig.base.robots import config_dir, load_robot
+from rig.studies.papers import load_papers
 
-_counter = itertools.count()
+REPO = Path(__file__).resolve().parent.parent
+#: Domain ids the suite uses; ``rig`` itself picks from 100–199 when not given one.
+DOMAIN_RANGE = (1, 99)
+#: The experiment file the ROS tests run.
+EXPERIMENT = "buap_45_45_90.yaml"
+SHM = Path("/dev/shm")
+#: The facts tests compare with: the rig's robot file and the paper's figures (papers.yaml).
+BUAP = load_robot("buap_3dof")
+TERNEUS = load_papers()["terneus_hyperbolic_family"]
 
-#: Domain ids this suite uses: 1–59 (60–99 are left to the bag tests).
-DOMAIN_RANGE = (1, 59)
 
-
-def fresh_domain_id() -> int:
-    lo, hi = DOMAIN_RANGE
-    return lo + (os.getpid() * 7 + next(_counter)) % (hi - lo + 1)
-
+# -- waits -------------------------------------------------------------------------------------------
 
 def wait_for(cond, timeout_s: float, spin=None, what: str = "condition"):
-    """Spin (if given) until ``cond()`` is truthy; fail the test after ``timeout_s``."""
+    """Poll ``cond()`` (spinning ``spin(0.02)`` between polls if given, else waiting 20 ms)
+    until it is truthy and return its value; fail the test after ``timeout_s`` seconds."""
     deadline = time.monotonic() + timeout_s
     while True:
         value = cond()
@@ -41,6 +54,57 @@ def wait_for(cond, timeout_s: float, spin=None, what: str = "condition"):
             time.sleep(0.02)
 
 
+# -- domain ids -------------------------------------------------------------------------------------
+
+def fresh_domain_id() -> int:
+    """A domain id no other test of this session has had and no DDS participant uses."""
+    return pick_domain_id(*DOMAIN_RANGE)
+
+
+# -- processes --------------------------------------------------------------------------------------
+
+def popen(argv: list, env: dict, **kwargs) -> subprocess.Popen:
+    """Start ``argv`` from the repository with text pipes for stdout and stderr."""
+    kwargs.setdefault("stdout", subprocess.PIPE)
+    kwargs.setdefault("stderr", subprocess.PIPE)
+    return subprocess.Popen(argv, env=env, cwd=REPO, text=True, **kwargs)
+
+
+def rig_command(*args: str) -> list:
+    """The argv of ``rig <args>`` run by this Python (so PYTHONPATH's tree is the one tested)."""
+    return [sys.executable, "-m", "rig.cli", *args]
+
+
+def rig(*args: str, timeout_s: float = 100.0, env: dict | None = None) -> subprocess.CompletedProcess:
+    """Run ``rig <args>`` to its end (at most ``timeout_s`` seconds); its output as text."""
+    return subprocess.run(rig_command(*args), cwd=REPO, env=env, capture_output=True, text=True, timeout=timeout_s)
+
+
+def kill(proc: subprocess.Popen | None) -> None:
+    """SIGKILL ``proc`` if it still runs, and reap it."""
+    if proc is not None and proc.poll() is None:
+        proc.kill()
+        proc.wait(timeout=10)
+
+
+def processes_on_domain(domain_id: int, name: str | None = None) -> list[int]:
+    """Pids of this user's processes (other than this one) started with ROS_DOMAIN_ID=domain_id,
+    and, if ``name`` is given, running the executable ``name`` (from /proc)."""
+    found = []
+    for d in Path("/proc").iterdir():
+        if not d.name.isdigit() or int(d.name) == os.getpid():
+            continue
+        try:
+            cmd = (d / "cmdline").read_bytes().split(b"\0")
+            env = (d / "environ").read_bytes().split(b"\0")
+        except OSError:
+            continue
+        named = name is None or any(Path(a.decode(errors="replace")).name == name for a in cmd[:2])
+        if named and f"ROS_DOMAIN_ID={domain_id}".encode() in env:
+            found.append(int(d.name))
+    return found
+
+
 class Graph:
     """Processes of one test, on one domain, plus an rclpy node in the test process."""
 
@@ -52,14 +116,17 @@ class Graph:
         self.node = None
         self.executor = None
 
-    def start_node(self, executable_name: str, *ros_args: str, name: str | None = None,
-                   config: str = "buap_45_45_90.yaml"):
+    def start_node(self, executable_name: str, *ros_args: str, name: str | None = None, config: str = EXPERIMENT):
         argv = [executable(executable_name), "--ros-args", "--params-file", str(config_dir() / config), *ros_args]
-        child = start(name or executable_name, argv, self.env, self.log_dir)
+        return self.start(name or executable_name, argv)
+
+    def start(self, name: str, argv: list):
+        """Start ``argv`` as process ``name`` on this graph's domain; :meth:`close` stops it."""
+        child = start(name, argv, self.env, self.log_dir)
         self.children.append(child)
         return child
 
-    def start_rig(self, plant_enabled: bool = True, config: str = "buap_45_45_90.yaml"):
+    def start_rig(self, plant_enabled: bool = True, config: str = EXPERIMENT):
         self.start_node(contract.PLANT_NODE, "-p", f"enabled:={'true' if plant_enabled else 'false'}", config=config)
         self.start_node(contract.ESTIMATOR_NODE, config=config)
         self.start_node(contract.CONTROLLER_NODE, config=config)
@@ -97,3 +164,47 @@ class Graph:
             self.node.destroy_node()
             self.node = None
             rclpy.shutdown()
+
+
+# -- /dev/shm ---------------------------------------------------------------------------------------
+
+def fastrtps_files() -> set[str]:
+    """Names of the Fast DDS shared-memory files in /dev/shm."""
+    try:
+        return {p.name for p in SHM.iterdir() if p.name.startswith("fastrtps_")}
+    except OSError:
+        return set()
+
+
+def shm_in_use() -> set[str]:
+    """Names of the /dev/shm files some live process maps or holds open."""
+    used = set()
+    for proc in Path("/proc").iterdir():
+        if not proc.name.isdigit():
+            continue
+        try:
+            for line in (proc / "maps").read_text().splitlines():
+                if "/dev/shm/" in line:
+                    used.add(line.split("/dev/shm/", 1)[1].split()[0])
+            for fd in (proc / "fd").iterdir():
+                target = os.readlink(fd)
+                if target.startswith("/dev/shm/"):
+                    used.add(target[len("/dev/shm/"):].split()[0])
+        except OSError:
+            continue
+    return used
+
+
+@contextlib.contextmanager
+def stale_shm_cleanup():
+    """On exit, remove the fastrtps files that appeared inside the block and no live process
+    has open or mapped (Fast DDS leaves them behind a SIGKILLed process)."""
+    before = fastrtps_files()
+    try:
+        yield
+    finally:
+        new = fastrtps_files() - before
+        if new:
+            for name in new - shm_in_use():
+                with contextlib.suppress(OSError):
+                    (SHM / name).unlink()

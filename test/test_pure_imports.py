@@ -11,11 +11,10 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
+from helpers import REPO
 
-REPO = Path(__file__).resolve().parent.parent
 NODE_PACKAGES = ("robot_sim_node", "encoder_node", "controller_node")
 RIG_CORES = ("rig.base.contract", "rig.base.robots", "rig.base.guard", "rig.base.jit", "rig.base.gravity",
              "rig.base.saturation", "rig.base.counter")
@@ -31,6 +30,7 @@ BLOCKED = ("rclpy", "rcl_interfaces", "std_msgs", "sensor_msgs", "rosgraph_msgs"
 # The child: block, import each module named on the command line, report as JSON.
 CHILD = r"""
 import importlib, importlib.abc, json, sys, traceback
+
 
 BLOCKED = tuple(json.loads(sys.argv[1]))
 

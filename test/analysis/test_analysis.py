@@ -1,8 +1,8 @@
-"""rig.analysis (and ``rig analyze``/``rig compare``) on synthetic bags whose indices are known.
+"""rig.analysis on synthetic bags whose indices are known.
 
 The synthetic run: 20 samples at rest at home (zero effort), then from t = 0 the error
 of joint j decays as A_j exp(−t/τ_j) with A = q_d (the arm starts at q = 0), sampled at
-400 Hz with exact header stamps and jittered log times. The default rule (riemann) is
+the robot file's rate with exact header stamps and jittered log times. The default rule (riemann) is
 checked against the sample means restated here, the trapezoid rule against the closed
 forms of the integrals; a batch run's bag against the batch summary.
 """
@@ -15,19 +15,18 @@ import math
 import numpy as np
 import pytest
 
+import rig.bags as rbag
 from rig import analysis
 from rig.analysis import metrics
-import rig.bags as rbag
 from rig.bags import BagWriter, Serializer, joint_state
 from rig.base import contract
 from rig.base.robots import load_robot
-from rig.cli import analyze as analyze_cli
 from rig.engines.batch import run_experiment
 
-T = 0.0025
-T_NS = 2_500_000
-BASE_NS = 1_000 * 1_000_000_000
 ROBOT = load_robot("buap_3dof")
+T = ROBOT["sample_period_s"]
+T_NS = round(T * 1e9)
+BASE_NS = 1_000 * 1_000_000_000
 NAMES = list(ROBOT["joint_names"])
 LIMITS = np.array(ROBOT["torque_limit_nm"])
 QD = np.array([45.0, 45.0, 90.0])
@@ -270,67 +269,6 @@ def test_compare(tmp_path, bag_path):
     assert "baseline" in text and "pd" in text and "he1" in text
     t2 = analysis.compare([bag_path], baseline=worse)
     assert t2["baseline"] == str(worse) and t2["rows"][1]["improvement_pct"] > 0
-
-
-def _run_cli(capsys, *argv):
-    import argparse
-
-    from rig.cli import bag as bag_cli
-
-    p = argparse.ArgumentParser(prog="rig")
-    sub = p.add_subparsers(dest="command", required=True)
-    analyze_cli.register(sub)
-    bag_cli.register(sub)
-    args = p.parse_args(list(map(str, argv)))
-    code = args.func(args)
-    out = capsys.readouterr()
-    return code, out.out, out.err
-
-
-def test_cli_analyze_json_and_report(capsys, bag_path, tmp_path):
-    code, out, _err = _run_cli(capsys, "analyze", bag_path, "--json", "--csv", tmp_path / "x.csv",
-                              "--plots", tmp_path / "p")
-    assert code == 0
-    r = json.loads(out)
-    assert r["l2_deg"] == pytest.approx(sampled_l2(0.0, DURATION), rel=1e-12)
-    code, out, _err = _run_cli(capsys, "analyze", bag_path, "--json", "--rule", "trapezoid")
-    assert code == 0 and json.loads(out)["l2_deg"] == pytest.approx(closed_l2(0.0, DURATION), rel=1e-6)
-    code, out, _err = _run_cli(capsys, "analyze", bag_path)
-    assert code == 0 and "L²[q̃]" in out
-    code, out, _err = _run_cli(capsys, "compare", bag_path, bag_path, "--json")
-    assert code == 0 and len(json.loads(out)["rows"]) == 2
-
-
-def test_cli_bad_input_is_one_line_exit_2(capsys, tmp_path, bag_path):
-    no_status = tmp_path / "no_status"
-    with BagWriter(no_status) as w:
-        ser = Serializer()
-        w.write(contract.TRUE_JOINT_STATES, 1, ser("sensor_msgs/msg/JointState", joint_state(1, NAMES, [0] * 3,
-                [0] * 3, [0] * 3)), type_name="sensor_msgs/msg/JointState")
-    no_truth = tmp_path / "no_truth"
-    with BagWriter(no_truth) as w:
-        w.write(STATUS, 1, Serializer()("std_msgs/msg/String", {"data": status("pd", QD)}),
-                type_name="std_msgs/msg/String")
-    cut = tmp_path / "cut"
-    cut.mkdir()
-    data = (bag_path / "synthetic_0.mcap").read_bytes()
-    (cut / "cut_0.mcap").write_bytes(data[: len(data) // 2])
-    (tmp_path / "empty").mkdir()
-    cases = [
-        (["analyze", tmp_path / "missing"], "no such file"),
-        (["analyze", tmp_path / "empty"], "not a bag"),
-        (["analyze", cut], "rig recover"),
-        (["analyze", no_status], STATUS),
-        (["analyze", no_truth], contract.TRUE_JOINT_STATES),
-        (["analyze", bag_path, "--window", "8", "9"], "window"),
-        (["compare", bag_path, tmp_path / "missing"], "no such file"),
-        (["info", cut], "rig recover"),
-    ]
-    for argv, needle in cases:
-        code, _out, err = _run_cli(capsys, *argv)
-        assert code == 2, argv
-        lines = err.strip().splitlines()
-        assert len(lines) == 1 and lines[0].startswith("rig: error:") and needle in lines[0], (argv, err)
 
 
 # -- one L² for every summary ---------------------------------------------------------------

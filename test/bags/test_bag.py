@@ -19,12 +19,13 @@ from rig.bags import BagWriter, Serializer, joint_state, open_bag, recover
 from rig.base import contract
 from rig.base.errors import BagError
 
+from helpers import REPO
+
 T_NS = 2_500_000
 START_NS = 1_700_000_000_000_000_000
 STATUS = contract.controller_topic(contract.CONTROLLER_STATUS)
 TORQUE = contract.controller_topic(contract.CONTROLLER_TORQUE)
 NAMES = ["base", "shoulder", "elbow"]
-REPO = Path(__file__).resolve().parent.parent
 
 
 def small_bag(path, n=800, chunk_interval_ns=rbag.CHUNK_INTERVAL_NS, compression="zstd"):

@@ -1,18 +1,16 @@
 """The recorder and the player as real processes (rclpy, Fast DDS, localhost only).
 
-Each test has its own ROS_DOMAIN_ID in 60–99 (test/rosgraph.py leaves that range to
-the bag tests), waits on conditions with timeouts, and kills what it started.
+Each test has its own ROS_DOMAIN_ID (the ``domain_id`` fixture), waits on conditions with
+timeouts, and kills what it started (test/helpers.py).
 """
 
 from __future__ import annotations
 
 import json
-import os
 import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import pytest
 
@@ -26,9 +24,9 @@ from rig.bags import (
 )
 from rig.bags.container import salvage
 from rig.base import contract
-from rig.base.processes import ros_env
+from test_bag import small_bag
 
-REPO = Path(__file__).resolve().parent.parent
+from helpers import kill, popen, rig_command, ros_env, wait_for
 STATUS = contract.controller_topic(contract.CONTROLLER_STATUS)
 TORQUE = contract.controller_topic(contract.CONTROLLER_TORQUE)
 
@@ -70,66 +68,12 @@ print("sent", k, flush=True)
 """
 
 
-def domain(base: int) -> int:
-    return base + os.getpid() % 20
-
-
-def wait_for(cond, timeout_s, what):
-    deadline = time.monotonic() + timeout_s
-    while not cond():
-        if time.monotonic() > deadline:
-            raise AssertionError(f"timed out after {timeout_s} s waiting for {what}")
-        time.sleep(0.02)
-
-
-def _shm() -> set:
-    try:
-        return {p for p in os.listdir("/dev/shm") if "fastrtps" in p}
-    except OSError:
-        return set()
-
-
-def _in_use(names) -> set:
-    """Which of the /dev/shm names some live process still maps or holds open."""
-    used = set()
-    for pid in os.listdir("/proc"):
-        if not pid.isdigit():
-            continue
-        try:
-            with open(f"/proc/{pid}/maps") as f:
-                maps = f.read()
-            fds = [os.readlink(f"/proc/{pid}/fd/{fd}") for fd in os.listdir(f"/proc/{pid}/fd")]
-        except OSError:
-            continue
-        for name in names:
-            if f"/dev/shm/{name}" in maps or f"/dev/shm/{name}" in fds:
-                used.add(name)
-    return used
-
-
-def _remove_orphans(names) -> None:
-    """Fast DDS leaves its shared-memory files behind a SIGKILLed process: remove those nobody uses."""
-    for name in names - _in_use(names):
-        try:
-            os.unlink(f"/dev/shm/{name}")
-        except OSError:
-            pass
-
-
-def _kill(proc):
-    if proc is not None and proc.poll() is None:
-        proc.kill()
-        proc.wait(timeout=10)
-
-
-def test_sigkill_then_recover_loses_at_most_a_quarter_second(tmp_path):
-    env = ros_env(domain(60))
+def test_sigkill_then_recover_loses_at_most_a_quarter_second(tmp_path, domain_id):
+    env = ros_env(domain_id)
     bag = tmp_path / "killed"
     pub = rec = None
-    shm_before = _shm()
     try:
-        pub = subprocess.Popen([sys.executable, "-c", PUBLISHER], env=env, cwd=REPO,
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        pub = popen([sys.executable, "-c", PUBLISHER], env)
         assert pub.stdout.readline().strip() == "ready"
         rec = start_recorder_process(bag, env=env, stderr=subprocess.PIPE)
         wait_recorder_ready(rec, topics=(TORQUE, contract.TRUE_JOINT_STATES, STATUS), timeout_s=20)
@@ -137,7 +81,7 @@ def test_sigkill_then_recover_loses_at_most_a_quarter_second(tmp_path):
         assert st["matched"][TORQUE] == 1 and st["received"][STATUS] == 1
         mcap = bag / f"{bag.name}_0.mcap"
         # Wait until a good second of data has been flushed (chunks reach the file every 0.1–0.25 s).
-        wait_for(lambda: mcap.stat().st_size > 60_000, 20, "the recorder to write chunks")
+        wait_for(lambda: mcap.stat().st_size > 60_000, 20, what="the recorder to write chunks")
         rec.send_signal(signal.SIGKILL)
         killed_ns = time.time_ns()
         rec.wait(timeout=10)
@@ -146,9 +90,8 @@ def test_sigkill_then_recover_loses_at_most_a_quarter_second(tmp_path):
         out, _ = pub.communicate(timeout=20)
         sent = int(out.split()[-1])
     finally:
-        _kill(rec)
-        _kill(pub)
-        _remove_orphans(_shm() - shm_before)
+        kill(rec)
+        kill(pub)
 
     with pytest.raises(Exception, match="rig recover"):
         open_bag(bag)
@@ -177,20 +120,15 @@ def test_sigkill_then_recover_loses_at_most_a_quarter_second(tmp_path):
     assert n == b.message_count
 
 
-def test_play_then_record_gives_the_same_messages(tmp_path):
-    sys.path.insert(0, str(Path(__file__).resolve().parent))
-    from test_bag import small_bag
-
+def test_play_then_record_gives_the_same_messages(tmp_path, domain_id):
     src = tmp_path / "source"
     sent = small_bag(src, n=400)
-    env = ros_env(domain(80))
+    env = ros_env(domain_id)
     out = tmp_path / "replayed"
     rec = player = None
     try:
         rec = start_recorder_process(out, env=env, stderr=subprocess.PIPE)
-        player = subprocess.Popen([sys.executable, "-m", "rig.cli", "play", str(src), "--rate", "2",
-                                   "--wait-for-subscribers", "--quiet"], env=env, cwd=REPO,
-                                  stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        player = popen(rig_command("play", str(src), "--rate", "2", "--wait-for-subscribers", "--quiet"), env)
         _, err = player.communicate(timeout=60)
         assert player.returncode == 0, err
         # Everything the player sent has arrived once the counts match (rig_qos is reliable).
@@ -202,11 +140,11 @@ def test_play_then_record_gives_the_same_messages(tmp_path):
                 return len(salvage(out / f"{out.name}_0.mcap")[2])
             except OSError:
                 return 0
-        wait_for(lambda: flushed_count() >= expected or proc.poll() is not None, 20, "the recorder to receive all")
+        wait_for(lambda: flushed_count() >= expected or proc.poll() is not None, 20, what="the recorder to receive all")
         assert stop_recorder_process(rec) == 0
     finally:
-        _kill(player)
-        _kill(rec)
+        kill(player)
+        kill(rec)
     got = {}
     b = open_bag(out)
     for m in b.messages():

@@ -13,6 +13,7 @@ serialization = pytest.importorskip("rclpy.serialization")
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray, Int32MultiArray  # noqa: E402
 
+
 def assert_same(ours: bytes, theirs: bytes, padding) -> None:
     """Equal length, equal bytes but at the padding (rclpy's are uninitialised), ours zero there."""
     assert len(ours) == len(theirs)

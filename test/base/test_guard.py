@@ -1,17 +1,13 @@
 """The pure guards and watchdog of rig/base/guard.py (no ROS)."""
 
 import math
-import subprocess
-import sys
 
 import numpy as np
-import pytest
 
-from rig.base.errors import ConfigError
 from rig.base.guard import Rejections, Watchdog, check_counts, check_vector
-from rig.engines.experiment import load_experiment
+from rig.base.robots import load_robot
 
-LIMIT = np.array([15.0, 50.0, 4.0])
+LIMIT = np.array(load_robot("buap_3dof")["torque_limit_nm"])
 
 
 def test_check_vector_accepts_a_good_command():
@@ -68,35 +64,3 @@ def test_watchdog_zero_timeout_is_off():
     w = Watchdog(0)
     w.feed()
     assert not any(w.tick() for _ in range(1000)) and not w.tripped
-
-
-@pytest.mark.parametrize("node,name,value,ok", [
-    ("robot_sim_node", "command_timeout_samples", "12", True),
-    ("robot_sim_node", "command_timeout_samples", "-3", False),
-    ("robot_sim_node", "command_timeout_samples", "8.0", False),
-    ("robot_sim_node", "command_limit_factor", "0.5", False),
-    ("robot_sim_node", "strict_command_source", "true", True),
-    ("robot_sim_node", "strict_command_source", "1", False),
-    ("encoder_node", "max_speed_rad_s", "50.0", True),
-    ("encoder_node", "max_speed_rad_s", "-1.0", False),
-    ("controller_node", "state_timeout_samples", "0", True),
-    ("controller_node", "max_speed_rad_s", "fast", False),
-])
-def test_reliability_parameters_in_a_config_are_checked(tmp_path, node, name, value, ok):
-    cfg = tmp_path / "exp.yaml"
-    cfg.write_text(f"{node}:\n  ros__parameters:\n    {name}: {value}\n")
-    if ok:
-        load_experiment(cfg)
-    else:
-        with pytest.raises(ConfigError) as err:
-            load_experiment(cfg)
-        assert str(cfg) in str(err.value) and f"{node}.{name}" in str(err.value)
-
-
-def test_a_bad_config_is_one_line_and_exit_2(tmp_path):
-    cfg = tmp_path / "exp.yaml"
-    cfg.write_text("robot_sim_node:\n  ros__parameters:\n    command_timeout_samples: -3\n")
-    out = subprocess.run([sys.executable, "-m", "rig.cli", "run", "--config", str(cfg), "--no-record"],
-                         capture_output=True, text=True, timeout=60)
-    assert out.returncode == 2 and "Traceback" not in out.stderr
-    assert len(out.stderr.strip().splitlines()) == 1 and "command_timeout_samples" in out.stderr

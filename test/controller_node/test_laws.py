@@ -8,11 +8,11 @@ from __future__ import annotations
 
 import math
 import warnings
-from pathlib import Path
 
 import numpy as np
 import pytest
 import yaml
+from helpers import EXPERIMENT, REPO
 from oracles import laws as oracle
 
 from controller_node import laws
@@ -21,12 +21,12 @@ from controller_node.laws import GAIN_KEYS, LAWS, Regulator
 from controller_node.settings import GAIN_PARAMETERS, check, regulator
 from rig.base import saturation
 from rig.base.robots import load_robot
+from rig.engines.experiment import load_experiment
 
 #: The scalar kernels, elementwise over arrays (each element one kernel call).
 he_f = np.vectorize(laws.he_f, otypes=[float])
 psi = np.vectorize(laws.psi, otypes=[float])
 
-REPO = Path(__file__).resolve().parent.parent
 SQRT2 = math.sqrt(2.0)
 
 
@@ -317,3 +317,22 @@ def test_check_rejects_missing_gain():
     del values["he3.kv_nm"]
     reason = check(values, ROBOT)
     assert reason and "he3.kv_nm" in reason
+
+
+# -- the regulator's scalar fast path -------------------------------------------------------------
+
+@pytest.mark.parametrize("law", LAWS)
+def test_regulator_scalar_path_matches_control_torque(law):
+    exp = load_experiment(EXPERIMENT)
+    values = dict(exp.controller, law=law)
+    reg = regulator(values, exp.robot)
+    rng = np.random.default_rng(11)
+    for scale in (0.01, 1.0, 100.0):
+        for _ in range(100):
+            q, qd = rng.normal(scale=scale, size=3), rng.normal(scale=10 * scale, size=3)
+            ghat = oracle.gravity(exp.robot["model"], reg.gravity.coefficients_nm, q)
+            raw = oracle.control_torque(law, reg.gains, reg.target_rad, q, qd, ghat)
+            tau_f, raw_f = reg.command(q, qd)
+            np.testing.assert_allclose(raw_f, raw, rtol=1e-13, atol=1e-13)
+            np.testing.assert_array_equal(tau_f, np.clip(raw_f, -reg.torque_limit_nm, reg.torque_limit_nm))
+            np.testing.assert_allclose(tau_f, oracle.saturate(raw, reg.torque_limit_nm), rtol=1e-13, atol=1e-13)

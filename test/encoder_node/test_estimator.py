@@ -1,4 +1,4 @@
-"""Encoder quantisation, the 32-bit counter, and the backward-difference estimator."""
+"""The backward-difference estimator of encoder_node/estimator.py, through the counter's wrap."""
 
 from __future__ import annotations
 
@@ -6,112 +6,14 @@ import math
 
 import numpy as np
 import pytest
-from oracles import encoder as oracle
 
 from encoder_node.estimator import BackwardDifference
-from rig.base.counter import wrap_int32, wrap_int32_array
-from rig.base.guard import JUMP, check_counts
 from rig.base.robots import load_robot
 from robot_sim_node.encoder import quantize
 
-INT32_MIN, INT32_MAX = -(2 ** 31), 2 ** 31 - 1
-CPR = [2621440, 4096000, 2621440]  # Table I
-T_S = 0.0025
-
-
-def angle(counts, cpr):
-    """The angle of a (possibly fractional) count [rad]."""
-    return 2.0 * math.pi * counts / cpr
-
-
-def test_robot_file_has_table_one_encoders():
-    assert load_robot("buap_3dof")["counts_per_rev"] == CPR
-
-
-# -- quantize -----------------------------------------------------------------------------
-
-
-@pytest.mark.parametrize("k", [0, 1, 7, 1000, 1234567, -1, -2, -1000, -1234567])
-def test_quantize_floors_at_count_boundaries(k):
-    """Slightly below the edge of count k reads k − 1, slightly above reads k (floor)."""
-    for cpr in sorted(set(CPR)):
-        above = angle(k + 1e-3, cpr)
-        below = angle(k - 1e-3, cpr)
-        np.testing.assert_array_equal(quantize([above], [cpr]), [k])
-        np.testing.assert_array_equal(quantize([below], [cpr]), [k - 1])
-        mid = angle(k + 0.5, cpr)
-        np.testing.assert_array_equal(quantize([mid], [cpr]), [k])
-
-
-def test_quantize_negative_angles_floor_toward_minus_infinity():
-    cpr = CPR[1]
-    # half a count below zero is count −1, not 0 (truncation would give 0)
-    np.testing.assert_array_equal(quantize([angle(-0.5, cpr)], [cpr]), [-1])
-    np.testing.assert_array_equal(quantize([angle(-0.001, cpr)], [cpr]), [-1])
-    np.testing.assert_array_equal(quantize([-1e-15], [cpr]), [-1])
-    np.testing.assert_array_equal(quantize([0.0], [cpr]), [0])
-    np.testing.assert_array_equal(quantize([angle(-2.5, cpr)], [cpr]), [-3])
-
-
-def test_quantize_is_per_joint_and_matches_floor():
-    rng = np.random.default_rng(11)
-    q = rng.uniform(-4 * math.pi, 4 * math.pi, (500, 3))
-    for row in q:
-        c = quantize(row, CPR)
-        assert c.shape == (3,) and c.dtype == np.int64
-        expected = [math.floor(x * n / (2 * math.pi)) for x, n in zip(row, CPR)]
-        np.testing.assert_array_equal(c, expected)
-        # the reading is within one count below the true angle
-        err = row - 2 * math.pi * c / np.asarray(CPR)
-        assert np.all(err >= 0.0) and np.all(err < 2 * math.pi / np.asarray(CPR))
-
-
-# -- the 32-bit counter --------------------------------------------------------------------
-
-
-EDGES = [INT32_MAX, INT32_MAX + 1, INT32_MIN, INT32_MIN - 1, 0, -1, 2 ** 32, 2 ** 32 + 5]
-
-
-def test_wrap_int32_edges():
-    expected = [INT32_MAX, INT32_MIN, INT32_MIN, INT32_MAX, 0, -1, 0, 5]
-    np.testing.assert_array_equal(wrap_int32_array(np.array(EDGES, dtype=np.int64)), expected)
-    np.testing.assert_array_equal(oracle.wrap_int32(EDGES), expected)
-    assert [wrap_int32(np.int64(c)) for c in EDGES] == expected  # the kernel, one integer at a time
-
-
-def test_one_wrap_for_quantize_estimator_and_guard():
-    """The guard's jump check and the estimator's difference take the same wrap: +3 counts through 2³¹."""
-    c0, c1 = np.array([INT32_MAX - 1]), np.array([INT32_MIN + 1])
-    assert check_counts(c1, 1, previous=c0, max_jump_counts=3) == (c1, None)
-    assert check_counts(c1, 1, previous=c0, max_jump_counts=2)[1] == JUMP
-    est = BackwardDifference([CPR[0]], T_S)
-    est.update(c0)
-    _, v = est.update(c1)
-    assert v[0] == pytest.approx(3 * 2 * math.pi / CPR[0] / T_S, rel=1e-12)
-
-
-def test_quantize_kernel_equals_the_oracle():
-    rng = np.random.default_rng(3)
-    cpr = np.array(CPR)
-    for scale in (1e-6, 1.0, 1e3, 1e4, 1e13):
-        for _ in range(200):
-            q = rng.normal(scale=scale, size=3)
-            np.testing.assert_array_equal(quantize(q, cpr), oracle.quantize(q, cpr))
-
-
-@pytest.mark.parametrize("turns", [1e3, 1e4, -1e4, 123456.789])
-def test_huge_angle_wraps_into_int32(turns):
-    cpr = CPR[1]
-    q = 2 * math.pi * turns
-    raw = math.floor(q * cpr / (2 * math.pi))
-    assert not INT32_MIN <= raw <= INT32_MAX  # these really overflow the counter
-    c = int(quantize([q], [cpr])[0])
-    assert INT32_MIN <= c <= INT32_MAX
-    assert c == (raw - INT32_MIN) % 2 ** 32 + INT32_MIN  # two's complement of the true count
-    assert np.int64(c).astype(np.int32) == c  # fits an Int32MultiArray without loss
-
-
-# -- the estimator ---------------------------------------------------------------------------
+BUAP = load_robot("buap_3dof")
+CPR = BUAP["counts_per_rev"]
+T_S = BUAP["sample_period_s"]
 
 
 def test_first_sample_velocity_is_zero_and_position_is_the_count():

@@ -21,12 +21,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import REPO
 
 from rig.base import jit
 from rig.engines.batch import run_experiment
 from robot_sim_node.encoder import quantize_into
 
-REPO = Path(__file__).resolve().parent.parent
 INFLUENCES = {"q0_dither_counts": 1.0, "friction_variation": 0.2, "torque_noise_frac": 0.02}
 
 COMPARED = ("q", "qd", "tau_cmd", "tau_applied", "q_final")
@@ -35,6 +35,7 @@ import json, sys
 import numpy as np
 from rig.base import jit
 from rig.engines.batch import run_experiment
+
 assert not jit.JIT and "numba" not in sys.modules
 out = {}
 for config, law in (("buap_45_45_90", "he1"), ("buap_45_45_90", "pd"), ("sanchez_2dof", "psi")):

@@ -10,10 +10,10 @@ from __future__ import annotations
 
 import copy
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import REPO
 from oracles import dynamics as oracle
 from oracles.dynamics import energy, kinetic_energy
 
@@ -23,7 +23,6 @@ from robot_sim_node.friction import Friction
 from robot_sim_node.plant import Plant
 from robot_sim_node.urdf import urdf_from_robot
 
-REPO = Path(__file__).resolve().parent.parent
 T_S = 0.0025  # the rig's sample period
 SUBSTEPS = 5  # 5 × 0.5 ms RK4 steps per sample
 
@@ -456,4 +455,5 @@ def test_the_gravity_kernel_and_the_robot_files_agree_on_each_model():
     from rig.base.robots import MODELS
 
     assert set(MODEL_KINDS) == set(MODELS)
-    assert {m: GRAVITY_COEFFICIENTS[k] for m, k in MODEL_KINDS.items()} == {m: f.gravity_terms for m, f in MODELS.items()}
+    kernel = {m: GRAVITY_COEFFICIENTS[k] for m, k in MODEL_KINDS.items()}
+    assert kernel == {m: f.gravity_terms for m, f in MODELS.items()}

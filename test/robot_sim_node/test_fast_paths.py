@@ -1,11 +1,10 @@
-"""The kernels' closed forms and small solves equal the numpy oracles (to rounding)."""
+"""The plant kernels' closed forms and small solves equal the numpy oracles (to rounding)."""
 
 import itertools
 
 import numpy as np
 import pytest
 from oracles import dynamics as oracle
-from oracles import laws as law_oracle
 
 from rig.base.robots import load_robot
 from robot_sim_node.dynamics import build_model
@@ -48,23 +47,3 @@ def test_solve_free_matches_numpy():
             got = np.empty(3)
             solve_free(M, rhs, st, got)
             np.testing.assert_allclose(got, a, rtol=1e-12, atol=1e-12)
-
-
-@pytest.mark.parametrize("law", ["pd", "pd_nocomp", "he1", "he2", "he3", "psi"])
-def test_regulator_scalar_path_matches_control_torque(law):
-    from controller_node.settings import regulator
-    from rig.engines.experiment import load_experiment
-
-    exp = load_experiment("buap_45_45_90.yaml")
-    values = dict(exp.controller, law=law)
-    reg = regulator(values, exp.robot)
-    rng = np.random.default_rng(11)
-    for scale in (0.01, 1.0, 100.0):
-        for _ in range(100):
-            q, qd = rng.normal(scale=scale, size=3), rng.normal(scale=10 * scale, size=3)
-            ghat = law_oracle.gravity(exp.robot["model"], reg.gravity.coefficients_nm, q)
-            raw = law_oracle.control_torque(law, reg.gains, reg.target_rad, q, qd, ghat)
-            tau_f, raw_f = reg.command(q, qd)
-            np.testing.assert_allclose(raw_f, raw, rtol=1e-13, atol=1e-13)
-            np.testing.assert_array_equal(tau_f, np.clip(raw_f, -reg.torque_limit_nm, reg.torque_limit_nm))
-            np.testing.assert_allclose(tau_f, law_oracle.saturate(raw, reg.torque_limit_nm), rtol=1e-13, atol=1e-13)

@@ -2,7 +2,6 @@
 
 import numpy as np
 
-from rig.cli import bench as bench_cli
 from rig.engines.batch import run_experiment
 from rig.engines.experiment import load_experiment
 from rig.studies import bench
@@ -46,14 +45,8 @@ def test_freshness_and_latency_from_replayed_commands():
 
 
 def test_period_stats_counts_late_periods():
-    t = np.cumsum([0, 2500, 2500, 6000, 2500]) * 1000  # ns
+    period_ns, late_ns = round(T * 1e9), 3_500_000
+    t = np.cumsum([0, period_ns, period_ns, period_ns + late_ns, period_ns])
     s = bench._period_stats(t.tolist(), T)
     assert s["late_periods"] == 1 and s["periods"] == 4
-    assert abs(s["period_error_max_us"] - 3500.0) < 1e-6
-
-
-def test_bench_is_a_rig_command():
-    from rig.cli import build_parser
-
-    args = build_parser().parse_args(["bench", "--quick", "--json"])
-    assert args.quick and args.json and args.func is bench_cli.cmd_bench
+    assert abs(s["period_error_max_us"] - late_ns / 1000) < 1e-6

@@ -166,7 +166,7 @@ def test_calibration_residuals_at_the_stored_parameters():
     doc = yaml.safe_load(CAL.read_text())
     prob = calibrate.Problem(doc["reading"], doc["fit"]["target2_weight"])
     x = list(doc["fit"]["free_parameters"].values())
-    sim, r1, st, r2 = prob.parts(x)
+    _, r1, _, r2 = prob.parts(x)
     assert [100 * v for v in r1] == pytest.approx(doc["fit"]["pd_45_45_90"]["residual_pct"], abs=1e-6)
     assert [100 * v for v in r2] == pytest.approx(doc["fit"]["pd_135_70_110_static"]["residual_pct"], abs=1e-6)
 

@@ -143,7 +143,7 @@ def test_the_sweeps_node_parameters_agree_with_the_nodes_checks():
             assert ">= 0" in check({**values, name: [par.lo - 0.5] + [par.lo] * (robot["n"] - 1)}, robot)
     target = sw.node_parameter(CONTROLLER, "target_deg", robot)
     assert check({**exp.controller, "target_deg": list(target.hi)}, robot) is None
-    assert check({**exp.controller, "target_deg": [target.hi[0] + 1.0] + list(target.hi[1:])}, robot)
+    assert check({**exp.controller, "target_deg": [target.hi[0] + 1.0, *target.hi[1:]]}, robot)
 
     raw = read_yaml(resolve("buap_45_45_90"))
     for name in ("substeps", "friction_scale"):

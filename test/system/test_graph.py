@@ -2,11 +2,10 @@
 parameters, and the plant switching between two running controllers."""
 
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
+from helpers import EXPERIMENT, rig
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
@@ -18,24 +17,21 @@ pytestmark = pytest.mark.timeout(120)
 
 CMD = contract.DEFAULT_COMMAND_TOPIC
 RAW = contract.controller_topic("torque_raw")
-# The graph's experiment file (rosgraph.Graph.start_rig's default). With the brake on at home
+# The graph's experiment file (helpers.Graph.start_rig's default). With the brake on at home
 # (q = q̇ = 0, where ĝ = 0) toward its target every law's torque is constant:
-_EXPERIMENT = load_experiment("buap_45_45_90")
+_EXPERIMENT = load_experiment(EXPERIMENT.removesuffix(".yaml"))
 EXP, ROBOT = _EXPERIMENT.controller, _EXPERIMENT.robot
 HE1_RAW = np.array(EXP["he1.kp_nm"])  # Kp f(λ q̃) = Kp to double precision for q̃ ≥ 45°
 PD_RAW = np.array(EXP["pd.kp_nm_per_deg"]) * np.array(EXP["target_deg"])
 
 
 def rig_cli(*args, domain_id, timeout=60):
-    return subprocess.run([sys.executable, "-m", "rig.cli", *args, "--domain-id", str(domain_id)],
-                          capture_output=True, text=True, timeout=timeout)
+    return rig(*args, "--domain-id", str(domain_id), timeout_s=timeout)
 
 
 def test_rig_run_regulates_he1_to_within_one_degree(domain_id, tmp_path):
     duration_s = 5.0
-    out = subprocess.run([sys.executable, "-m", "rig.cli", "run", "--json", "--domain-id", str(domain_id),
-                          "--duration", str(duration_s), "--log-dir", str(tmp_path)],
-                         capture_output=True, text=True, timeout=100)
+    out = rig("run", "--json", "--domain-id", str(domain_id), "--duration", str(duration_s), "--log-dir", str(tmp_path))
     assert out.returncode == 0, out.stderr
     summary = json.loads(out.stdout)
     assert summary["law"] == EXP["law"] == "he1" and summary["target_deg"] == EXP["target_deg"]

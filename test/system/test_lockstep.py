@@ -1,13 +1,17 @@
 """Lockstep on simulated time: the graph's order is fixed by design, so two runs of
 one config publish byte-identical payloads, sample for sample."""
 
+import sys
+
 import numpy as np
 import pytest
+from helpers import EXPERIMENT, Graph, fresh_domain_id
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, Int32MultiArray
 
 from rig.base import contract
+from rig.base.robots import config_dir, load_robot
 
 pytestmark = pytest.mark.timeout(120)
 N_SAMPLES = 300
@@ -29,12 +33,8 @@ def lockstep_run(graph, composed: bool):
     lock = ["-p", "mode:=lockstep", "-p", "observers:=1", "-p", "use_sim_time:=true"]
     args = ["-p", "enabled:=false", *lock, "-p", f"max_samples:={N_SAMPLES}"]
     if composed:
-        from rig.base.processes import start
-        import sys
-        from rig.base.robots import config_dir
-        graph.children.append(start("composed", [sys.executable, "-m", "rig.engines.composed", "--ros-args", "--params-file",
-                                                 str(config_dir() / "buap_45_45_90.yaml"), *args], graph.env,
-                                    graph.log_dir))
+        graph.start("composed", [sys.executable, "-m", "rig.engines.composed", "--ros-args", "--params-file",
+                                 str(config_dir() / EXPERIMENT), *args])
     else:
         graph.start_node(contract.PLANT_NODE, *args)
         graph.start_node(contract.ESTIMATOR_NODE, *lock)
@@ -47,7 +47,8 @@ def lockstep_run(graph, composed: bool):
         graph.wait(lambda: all(len(v) >= N_SAMPLES + 1 for v in got.values()), 30.0, what="the last sample")
     except AssertionError as exc:
         cmds = [deserialize_message(b, Float64MultiArray).data for b in got[contract.DEFAULT_COMMAND_TOPIC]]
-        raise AssertionError(f"{exc}: got { {t: len(v) for t, v in got.items()} } first {cmds[:2]} last {cmds[-2:]}") from None
+        counts = {t: len(v) for t, v in got.items()}
+        raise AssertionError(f"{exc}: got {counts} first {cmds[:2]} last {cmds[-2:]}") from None
     graph.close()
     return got
 
@@ -55,7 +56,6 @@ def lockstep_run(graph, composed: bool):
 @pytest.mark.parametrize("composed", [False, True], ids=["processes", "composed"])
 def test_two_lockstep_runs_publish_identical_payloads(graph, tmp_path, composed):
     first = lockstep_run(graph, composed)
-    from rosgraph import Graph, fresh_domain_id
     second_graph = Graph(fresh_domain_id(), tmp_path / "second")
     try:
         second = lockstep_run(second_graph, composed)
@@ -66,6 +66,7 @@ def test_two_lockstep_runs_publish_identical_payloads(graph, tmp_path, composed)
         assert first[topic] == second[topic], f"{topic}: payloads differ"
     truth = [deserialize_message(b, JointState) for b in first[contract.TRUE_JOINT_STATES]]
     stamps = [contract.stamp_to_ns(m.header.stamp) for m in truth]
-    assert stamps == [round(k * 2.5e6) for k in range(N_SAMPLES + 1)]
+    period_ns = round(load_robot("buap_3dof")["sample_period_s"] * 1e9)
+    assert stamps == [k * period_ns for k in range(N_SAMPLES + 1)]
     q_end = np.array(truth[-1].position)
     assert np.all(np.abs(q_end) > 0.05), "the arm moved"

@@ -4,21 +4,22 @@
 import json
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
+from helpers import REPO, processes_on_domain, stale_shm_cleanup
 
-REPO = Path(__file__).resolve().parent.parent
 pytestmark = pytest.mark.timeout(180)
 LOAD = "/bench/load"
 
 
 def test_recorder_loses_nothing_under_5_khz_extra_load(tmp_path):
     out = tmp_path / "load.json"
-    proc = subprocess.run([sys.executable, str(REPO / "bench" / "recorder_load.py"), "--duration", "8",
-                           "--every", "2", "--json", str(out)], capture_output=True, text=True, timeout=150)
+    with stale_shm_cleanup():
+        proc = subprocess.run([sys.executable, str(REPO / "bench" / "recorder_load.py"), "--duration", "8",
+                               "--every", "2", "--json", str(out)], capture_output=True, text=True, timeout=150)
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
     r = json.loads(out.read_text())
+    assert processes_on_domain(r["domain_id"]) == [], "the load's processes left running"
     assert r["load_published"] > 10000  # 5 kHz over the seconds left after discovery
     # The recorder loses nothing it received: its callbacks' count equals the bag's, per topic.
     received = r["bag"]["received_by_recorder"]

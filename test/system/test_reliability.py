@@ -16,15 +16,6 @@ from std_msgs.msg import Float64MultiArray, Int32MultiArray
 
 from rig.base import contract
 
-@pytest.fixture(autouse=True)
-def _no_stale_shm():
-    """The tests here SIGKILL nodes: remove the shared-memory files they leave."""
-    from shm import stale_cleanup
-
-    with stale_cleanup():
-        yield
-
-
 pytestmark = pytest.mark.timeout(120)
 
 CMD = contract.DEFAULT_COMMAND_TOPIC

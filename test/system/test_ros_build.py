@@ -8,11 +8,11 @@ import sys
 from pathlib import Path
 
 import pytest
+from helpers import REPO, ros_env
 
 from rig.base import contract
-from rig.base.processes import Child, ros_env, stop
+from rig.base.processes import Child, stop
 
-ROOT = Path(__file__).resolve().parent.parent
 NODES = (contract.PLANT_NODE, contract.ESTIMATOR_NODE, contract.CONTROLLER_NODE)
 pytestmark = pytest.mark.timeout(180)
 
@@ -24,7 +24,7 @@ def colcon_install(tmp_path_factory):
         colcon = shutil.which("colcon")
     assert colcon, "colcon is part of the test environment (requirements.txt)"
     work = tmp_path_factory.mktemp("colcon")
-    out = subprocess.run([str(colcon), "build", "--base-paths", str(ROOT), "--build-base", str(work / "build"),
+    out = subprocess.run([str(colcon), "build", "--base-paths", str(REPO), "--build-base", str(work / "build"),
                           "--install-base", str(work / "install")],
                          cwd=work, capture_output=True, text=True, timeout=170)
     assert out.returncode == 0, out.stdout[-2000:] + out.stderr[-2000:]

@@ -3,11 +3,10 @@ record the same bag, message for message and byte for byte; `rig run` records ea
 that an independent reader (rosbags) opens and `rig analyze` reads."""
 
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
+from helpers import rig
 
 from rig.bags import open_bag
 from rig.base import contract
@@ -21,9 +20,8 @@ CONTROL_PLANE = ("/parameter_events", "/rosout")
 
 
 def rig_run(*args, domain_id, bag):
-    out = subprocess.run([sys.executable, "-m", "rig.cli", "run", "--json", "--duration", DURATION_S,
-                          "--domain-id", str(domain_id), "--bag", str(bag), *args],
-                         capture_output=True, text=True, timeout=150)
+    out = rig("run", "--json", "--duration", DURATION_S, "--domain-id", str(domain_id), "--bag", str(bag), *args,
+              timeout_s=150)
     assert out.returncode == 0, out.stderr[-2000:]
     print(out.stderr)
     return json.loads(out.stdout)
@@ -114,9 +112,8 @@ def test_rig_run_with_the_calibration_runs_the_calibrated_plant(domain_id, tmp_p
     from rig.engines.experiment import load_plant_overrides
 
     calib = config_dir() / "calibration" / "buap_3dof.yaml"
-    out = subprocess.run([sys.executable, "-m", "rig.cli", "run", "--json", "--duration", "0.5", "--no-record",
-                          "--mode", "lockstep", "--calibration", "auto", "--domain-id", str(domain_id)],
-                         capture_output=True, text=True, timeout=100)
+    out = rig("run", "--json", "--duration", "0.5", "--no-record", "--mode", "lockstep", "--calibration", "auto",
+              "--domain-id", str(domain_id))
     assert out.returncode == 0, out.stderr[-2000:]
     summary = json.loads(out.stdout)
     assert summary["calibration"] == str(calib)
