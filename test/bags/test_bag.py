@@ -19,9 +19,10 @@ from rig.bags import BagWriter, Serializer, joint_state, open_bag, recover
 from rig.base import contract
 from rig.base.errors import BagError
 
-from helpers import REPO
+from helpers import BUAP, REPO
 
-T_NS = 2_500_000
+T_S = BUAP["sample_period_s"]
+T_NS = round(T_S * 1e9)
 START_NS = 1_700_000_000_000_000_000
 STATUS = contract.controller_topic(contract.CONTROLLER_STATUS)
 TORQUE = contract.controller_topic(contract.CONTROLLER_TORQUE)
@@ -29,7 +30,7 @@ NAMES = ["base", "shoulder", "elbow"]
 
 
 def small_bag(path, n=800, chunk_interval_ns=rbag.CHUNK_INTERVAL_NS, compression="zstd"):
-    """A bag of n samples at 400 Hz on four rig topics; returns {topic: [(t, bytes), ...]}."""
+    """A bag of n samples at the rig's rate on four rig topics; returns {topic: [(t, bytes), ...]}."""
     ser = Serializer()
     sent = {}
     with BagWriter(path, compression=compression, chunk_interval_ns=chunk_interval_ns) as w:
@@ -281,11 +282,12 @@ def test_info_and_recover_commands(ours, tmp_path, capsys):
     info = rbag.bag_info(path)
     assert info["message_count"] == sum(len(v) for v in sent.values())
     js = {t["name"]: t for t in info["topics"]}
-    assert js[contract.TRUE_JOINT_STATES]["frequency_hz"] == pytest.approx(400.0)
-    assert js[contract.TRUE_JOINT_STATES]["count"] == 800
-    assert info["duration_s"] == pytest.approx(799 * 0.0025)
+    n = len(sent[contract.TRUE_JOINT_STATES])
+    assert js[contract.TRUE_JOINT_STATES]["frequency_hz"] == pytest.approx(1.0 / T_S)
+    assert js[contract.TRUE_JOINT_STATES]["count"] == n
+    assert info["duration_s"] == pytest.approx((n - 1) * T_S)
     text = bag_cli.format_info(info)
-    assert "sensor_msgs/msg/JointState" in text and "400.00 Hz" in text
+    assert "sensor_msgs/msg/JointState" in text and f"{1.0 / T_S:.2f} Hz" in text
 
     class Args:
         bag = str(tmp_path / "nothing")

@@ -30,7 +30,7 @@ from helpers import kill, popen, rig_command, ros_env, wait_for
 STATUS = contract.controller_topic(contract.CONTROLLER_STATUS)
 TORQUE = contract.controller_topic(contract.CONTROLLER_TORQUE)
 
-# A small publisher: a latched status first, then at 400 Hz a JointState on
+# A small publisher: a latched status first, then at the rig's rate a JointState on
 # /sim/joint_states and a Float64MultiArray on the controller's torque topic, each
 # carrying the sample counter; prints "ready" and, on SIGINT, "sent N".
 PUBLISHER = r"""
@@ -41,6 +41,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 from rig.base import contract
+from rig.base.robots import load_robot
 
 rclpy.init()
 node = Node(contract.CONTROLLER_NODE)
@@ -57,7 +58,7 @@ def tick():
     m = JointState(name=["a", "b", "c"], position=[float(k), 0.0, 0.0], velocity=[0.0] * 3, effort=[1.0] * 3)
     m.header.stamp = node.get_clock().now().to_msg()
     truth.publish(m)
-node.create_timer(0.0025, tick)
+node.create_timer(load_robot("buap_3dof")["sample_period_s"], tick)
 print("ready", flush=True)
 try:
     while rclpy.ok():

@@ -1,15 +1,20 @@
 """rig/base/timing.py: the nodes' period meter and the window statistics taken from two reports."""
 
+from helpers import BUAP
+
 from rig.base.timing import EDGES_US, PeriodMeter, window
 
-T_NS = 2_500_000
+T_S = BUAP["sample_period_s"]
+T_NS = round(T_S * 1e9)
+T_US = round(T_S * 1e6)
 
 
 def test_meter_bins_counts_late_periods_and_maxima():
-    m = PeriodMeter(0.0025, "timer")
+    m = PeriodMeter(T_S, "timer")
     t = 0
     m.tick(t)
-    for dt_us in (2500, 2510, 2400, 3000, 5100, 2500):   # errors 0, 10, 100, 500, 2600, 0 µs
+    for error_us in (0, 10, -100, 500, 2600, 0):
+        dt_us = T_US + error_us
         t += dt_us * 1000
         m.tick(t)
     v = m.values()
@@ -20,13 +25,13 @@ def test_meter_bins_counts_late_periods_and_maxima():
     assert hist[EDGES_US.index(150)] == 1                # 100 µs: 100 ≤ e < 150
     assert hist[EDGES_US.index(1000)] == 1               # 500 µs
     assert hist[EDGES_US.index(5000)] == 1               # 2600 µs
-    assert v["late_periods"] == "1"                      # 5.1 ms > 2T
+    assert v["late_periods"] == str(int(T_US + 2600 > 2 * T_US))  # a period over 2T is late
     assert float(v["period_error_max_us"]) == 2600.0
     assert float(m.values()["period_error_max_since_report_us"]) == 0.0  # reset by the report
 
 
 def test_window_is_the_difference_of_two_reports():
-    m = PeriodMeter(0.0025, "timer")
+    m = PeriodMeter(T_S, "timer")
     t = 0
     m.tick(t)
     for _ in range(50):                                   # before the window: bad periods

@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 import yaml
+from helpers import BUAP, TERNEUS
 
 from rig.analysis import metrics
 from rig.base.errors import ConfigError
@@ -15,6 +16,11 @@ from rig.engines.batch import Influences, run_experiment
 from rig.engines.experiment import load_experiment, load_plant_overrides
 
 SHORT = 0.25  # s: 100 samples
+CPR = np.array(BUAP["counts_per_rev"])
+LIMIT_NM = np.array(BUAP["torque_limit_nm"])
+T_S = BUAP["sample_period_s"]
+#: The paper's first target and its gains (Tables II, III, V), which config/buap_45_45_90.yaml holds.
+PAPER_TARGET = TERNEUS["targets"][0]
 
 
 def preset(name="buap_45_45_90"):
@@ -26,12 +32,17 @@ def preset(name="buap_45_45_90"):
 def test_loader_reads_a_preset_as_the_nodes_do():
     exp = load_experiment("buap_45_45_90")
     assert exp.robot["name"] == "buap_3dof"
-    c = exp.controller
-    assert c["law"] == "he1" and c["target_deg"] == [45.0, 45.0, 90.0]
-    assert c["he1.kp_nm"] == [12.0, 32.0, 3.2] and c["he3.alpha_s_per_deg"] == [0.01, 0.006, 0.004]
-    assert c["pd.kv_nms_per_deg"] == [0.0006, 0.01, 0.001]
-    assert c["psi.kp_nm"] == [0.0, 0.0, 0.0]
-    assert exp.plant["substeps"] == 5 and exp.plant["friction_scale"] == 1.0 and exp.plant["gravity_nm"] is None
+    c, raw = exp.controller, preset()["controller_node"]["ros__parameters"]
+    assert c["law"] == raw["law"] and c["target_deg"] == raw["target_deg"] == PAPER_TARGET["q_d_deg"]
+    for law in ("he1", "he2", "he3"):
+        paper = PAPER_TARGET["he"][law]
+        assert c[f"{law}.kp_nm"] == raw[law]["kp_nm"] == TERNEUS["he_kp_nm"], law
+        assert c[f"{law}.kv_nm"] == paper["kv"] and c[f"{law}.alpha_s_per_deg"] == paper["alpha"], law
+    assert c["pd.kp_nm_per_deg"] == PAPER_TARGET["pd"]["kp_nm_per_deg"]
+    assert c["pd.kv_nms_per_deg"] == PAPER_TARGET["pd"]["kv_nms_per_deg"]
+    assert c["psi.kp_nm"] == raw["psi"]["kp_nm"]
+    assert exp.plant["substeps"] == preset()["robot_sim_node"]["ros__parameters"]["substeps"]
+    assert exp.plant["friction_scale"] == 1.0 and exp.plant["gravity_nm"] is None
     assert exp.plant["friction"] == load_robot("buap_3dof")["friction"]
     two = load_experiment(config_dir() / "sanchez_2dof.yaml")
     assert two.robot["n"] == 2 and two.controller["law"] == "psi"
@@ -146,21 +157,23 @@ def test_result_arrays_and_sample_order():
     n = r.n_samples
     for name in ("q", "qd", "q_est", "qd_est", "tau_cmd", "tau_raw", "tau_applied", "counts"):
         assert getattr(r, name).shape == (n, 3), name
-    assert np.allclose(np.diff(r.t), 0.0025) and r.t[0] == 0.0
+    assert np.allclose(np.diff(r.t), T_S) and r.t[0] == 0.0
     assert np.all(r.q[0] == 0) and np.all(r.qd_est[0] == 0)          # at rest at home, first sample v = 0
     # sample k's estimate is the quantised true state of sample k
-    assert np.all(np.abs(r.q_est - r.q) <= 2 * np.pi / np.array([2621440, 4096000, 2621440]) + 1e-15)
+    assert np.all(np.abs(r.q_est - r.q) <= 2 * np.pi / CPR + 1e-15)
     # the saturated command is the raw one clipped
-    assert np.array_equal(r.tau_cmd, np.clip(r.tau_raw, -np.array([15.0, 50.0, 4.0]), [15.0, 50.0, 4.0]))
+    assert np.array_equal(r.tau_cmd, np.clip(r.tau_raw, -LIMIT_NM, LIMIT_NM))
     s = r.summary()
-    assert s["law"] == "he2" and s["gains"]["kv_nm"] == [17.0, 1.4, 0.04] and s["influences"]["friction_variation"] == 0
+    assert s["law"] == "he2" and s["gains"]["kv_nm"] == PAPER_TARGET["he"]["he2"]["kv"]
+    assert s["influences"]["friction_variation"] == 0
     assert s["l2_4_5_deg"] is None and s["l2_0_5_deg"] == pytest.approx(r.l2_deg(0.0, SHORT))  # clipped to the run
 
 
 def test_plant_overrides_change_the_plant():
     base = run_experiment("buap_45_45_90", law="pd", duration_s=SHORT)
     heavy = run_experiment("buap_45_45_90", law="pd", duration_s=SHORT, plant_overrides={"gravity_nm": [19.0, 1.5]})
-    assert heavy.plant["gravity_nm"] == [19.0, 1.5] and base.plant["gravity_nm"] == pytest.approx([1.02, 0.20])
+    assert heavy.plant["gravity_nm"] == [19.0, 1.5]
+    assert base.plant["gravity_nm"] == pytest.approx(BUAP["nominal_gravity_nm"])
     assert not np.array_equal(base.q, heavy.q)
 
 
@@ -194,17 +207,16 @@ def test_each_influence_changes_the_run_only_when_on(name):
 
 def test_influences_do_what_they_say():
     r = run_experiment("buap_45_45_90", law="pd", duration_s=SHORT, seed=5, influences=ON)
-    cpr = np.array([2621440, 4096000, 2621440])
     q0 = np.array(r.plant["q0_rad"])
-    assert np.all(q0 >= 0) and np.all(q0 < 2 * np.pi / cpr) and np.any(q0 > 0)   # inside the zero count
+    assert np.all(q0 >= 0) and np.all(q0 < 2 * np.pi / CPR) and np.any(q0 > 0)   # inside the zero count
     assert np.all(r.counts[0] == 0)
     f = np.array(r.plant["friction_factors"])
     assert np.all(f != 1.0) and np.all(np.abs(f - 1) < 0.5)
     fr = load_robot("buap_3dof")["friction"]
     assert r.plant["friction"]["viscous_nms_per_rad"] == pytest.approx(list(np.array(fr["viscous_nms_per_rad"]) * f))
     noise = r.tau_applied - r.tau_cmd
-    inside = np.abs(r.tau_cmd) < np.array([15.0, 50.0, 4.0]) * 0.9
-    assert np.std(noise[:, 1][inside[:, 1]]) == pytest.approx(0.01 * 50.0, rel=0.3)
+    inside = np.abs(r.tau_cmd) < LIMIT_NM * 0.9
+    assert np.std(noise[:, 1][inside[:, 1]]) == pytest.approx(ON["torque_noise_frac"] * LIMIT_NM[1], rel=0.3)
 
 
 def test_switching_one_influence_on_keeps_the_others_draws():
@@ -227,14 +239,14 @@ def test_bad_influences():
 # -- indices ---------------------------------------------------------------------------------
 
 def test_indices_on_closed_forms():
-    T = 0.0025
-    n = 2000
+    T = T_S
+    n, four_s = round(5.0 / T), round(4.0 / T)
     e = np.zeros((n, 3))
-    e[:1600] = [3.0, 4.0, 0.0]          # ‖q̃‖ = 5 for 0–4 s
-    e[1600:] = [0.0, 0.0, 1.0]          # 1 for 4–5 s
+    e[:four_s] = [3.0, 4.0, 0.0]        # ‖q̃‖ = 5 for 0–4 s
+    e[four_s:] = [0.0, 0.0, 1.0]        # 1 for 4–5 s
     assert metrics.l2_deg(e, T, 4.0, 5.0) == pytest.approx(1.0)
     assert metrics.l2_deg(e, T, 0.0, 5.0) == pytest.approx(math.sqrt((25 * 4 + 1) / 5))
-    e[-40:] = [0.0, 0.0, 2.0]           # the last 0.1 s
+    e[-round(0.1 / T):] = [0.0, 0.0, 2.0]  # the last 0.1 s
     assert list(metrics.steady_error_deg(e, T)) == [0.0, 0.0, 2.0]
     with pytest.raises(ValueError):
         metrics.l2_deg(e, T, 6.0, 7.0)
@@ -242,9 +254,9 @@ def test_indices_on_closed_forms():
 
 def test_result_indices_match_the_arrays():
     r = run_experiment("buap_45_45_90", law="he1", duration_s=1.0)
-    err = np.array([45.0, 45.0, 90.0]) - np.degrees(r.q)
+    err = r.target_deg - np.degrees(r.q)
     assert r.l2_deg(0.0, 1.0) == pytest.approx(math.sqrt(np.mean(np.sum(err ** 2, axis=1))), rel=1e-12)
-    assert r.steady_error_deg == pytest.approx(err[-40:].mean(axis=0))
+    assert r.steady_error_deg == pytest.approx(err[-round(0.1 / T_S):].mean(axis=0))
     with pytest.raises(ValueError):
         _ = r.l2_4_5_deg  # a 1 s run has no 4–5 s window
 

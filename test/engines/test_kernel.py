@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import REPO
+from helpers import BUAP, REPO
 
 from rig.base import jit
 from rig.engines.batch import run_experiment
@@ -113,7 +113,7 @@ def test_quantize_of_non_finite_or_huge_angles_is_zero_in_both_modes():
     from robot_sim_node.encoder import quantize
 
     q = np.array([math.nan, math.inf, -1e20])
-    cpr = np.array([2_621_440.0, 4_096_000.0, 4_096_000.0])
+    cpr = np.array(BUAP["counts_per_rev"], dtype=float)
     for fn in {quantize_into, jit.interpreted(quantize_into)}:
         got = np.full(3, 7, dtype=np.int64)
         fn(q, cpr, got)

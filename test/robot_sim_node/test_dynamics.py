@@ -10,21 +10,25 @@ from __future__ import annotations
 
 import copy
 import math
+import re
 
 import numpy as np
 import pytest
-from helpers import REPO
+from helpers import BUAP, EXPERIMENT, REPO, TERNEUS
 from oracles import dynamics as oracle
 from oracles.dynamics import energy, kinetic_energy
 
 from rig.base.robots import load_robot
+from rig.engines.experiment import load_experiment
 from robot_sim_node.dynamics import Buap3Dof, Sanchez2Dof, build_model
 from robot_sim_node.friction import Friction
 from robot_sim_node.plant import Plant
 from robot_sim_node.urdf import urdf_from_robot
 
-T_S = 0.0025  # the rig's sample period
-SUBSTEPS = 5  # 5 × 0.5 ms RK4 steps per sample
+T_S = BUAP["sample_period_s"]
+SUBSTEPS = load_experiment(EXPERIMENT).plant["substeps"]  # RK4 steps per sample
+#: The paper's g(q) coefficients [N·m], as printed: g2 = a sin q2 + b sin(q2+q3), g3 = b sin(q2+q3).
+PAPER_GRAVITY_NM = [float(x) for x in dict.fromkeys(re.findall(r"\d+\.\d+", TERNEUS["gravity_nm"]))]
 
 
 @pytest.fixture(scope="module")
@@ -130,10 +134,11 @@ def test_forward_dynamics_equals_solving_with_m_c_g(name):
 def test_gravity_equals_paper(buap):
     """g(q) = [0, 1.02 sin q2 + 0.20 sin(q2+q3), 0.20 sin(q2+q3)] (paper 003), from the
     physical parameters with lc2, lc3 derived (not the nominal coefficients copied)."""
-    np.testing.assert_allclose(buap.gravity_nm, [1.02, 0.20], rtol=0, atol=1e-14)
+    a, b = PAPER_GRAVITY_NM
+    np.testing.assert_allclose(buap.gravity_nm, [a, b], rtol=0, atol=1e-14)
     qs, _ = random_states(3, 200, seed=4)
     for q in qs:
-        paper = [0.0, 1.02 * math.sin(q[1]) + 0.20 * math.sin(q[1] + q[2]), 0.20 * math.sin(q[1] + q[2])]
+        paper = [0.0, a * math.sin(q[1]) + b * math.sin(q[1] + q[2]), b * math.sin(q[1] + q[2])]
         np.testing.assert_allclose(oracle.gravity(buap, q), paper, rtol=0, atol=1e-13)
     # the derived lever arms: docs/model.md §1
     assert buap.params.lc2_m == pytest.approx(-0.046378, abs=5e-7)

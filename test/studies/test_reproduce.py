@@ -2,12 +2,13 @@
 
 import argparse
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
 import yaml
+from helpers import REPO, TERNEUS
 
+from controller_node.laws import LAWS
 from rig.base.robots import config_dir
 from rig.cli import calibrate as calibrate_cli
 from rig.cli import reproduce as reproduce_cli
@@ -53,7 +54,7 @@ def test_terneus_one_run_orderings_and_fidelity(capsys):
     rows = json.loads(out)
     assert len(rows) == 8
     by = {(tuple(r["target_deg"]), r["law"]): r for r in rows}
-    t1, t2 = (45.0, 45.0, 90.0), (135.0, 70.0, 110.0)
+    t1, t2 = (tuple(t["q_d_deg"]) for t in TERNEUS["targets"])
     l2 = {law: by[(t1, law)]["l2_0_5_deg"] for law in ("he1", "he2", "he3", "pd")}
     assert abs(l2["he1"] - l2["he2"]) / l2["he1"] < 0.05 and max(l2["he1"], l2["he2"]) < l2["he3"] < l2["pd"]
     for law in ("he1", "he2", "he3"):
@@ -174,9 +175,11 @@ def test_calibration_residuals_at_the_stored_parameters():
 # -- papers.yaml ---------------------------------------------------------------------------------
 
 def test_packaged_papers_copy_is_current():
-    shared = Path(__file__).resolve().parent.parent.parent / "shared" / "reference" / "papers.yaml"
+    shared = REPO.parent / "shared" / "reference" / "papers.yaml"
     if shared.is_file():
         assert papers_path() == shared
         assert yaml.safe_load(shared.read_text()) == yaml.safe_load(PACKAGED.read_text())
     p = load_papers(PACKAGED)
-    assert p["terneus_hyperbolic_family"]["targets"][0]["results"]["pd"]["l2_0_5_deg"] == 37.7
+    for target in p["terneus_hyperbolic_family"]["targets"]:
+        assert target["results"] and set(target["results"]) <= set(LAWS)
+        assert all(isinstance(r["l2_0_5_deg"], float) for r in target["results"].values())

@@ -384,5 +384,5 @@ def test_the_command_writes_table_csv_plots_and_bags(tmp_path, capsys):
     best = min((r for r in rows if r["point"] >= 0), key=lambda r: r["l2_0_5_deg"])
     assert bags[0].name == f"best1_buap_45_45_90_he1_p{best['point']}_s0"
     got = analyze(bags[0], rule="riemann")          # what `rig analyze` reads from the bag
-    assert got["law"] == "he1" and got["target_deg"] == [45.0, 45.0, 90.0]
+    assert got["law"] == "he1" and got["target_deg"] == load_experiment("buap_45_45_90").controller["target_deg"]
     assert abs(got["l2_deg"] - best["l2_0_5_deg"]) < 0.05

@@ -11,12 +11,14 @@ import signal
 import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
+from helpers import BUAP
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, Int32MultiArray
 
 from rig.base import contract
 
 pytestmark = pytest.mark.timeout(120)
+T_S = BUAP["sample_period_s"]
 
 CMD = contract.DEFAULT_COMMAND_TOPIC
 GOOD = [1.0, 2.0, 0.5]
@@ -63,7 +65,7 @@ def _publisher_timer(graph, topic, msg_type, payload):
     def tick():
         for data in payload():
             pub.publish(msg_type(data=data))
-    return pub, graph.node.create_timer(0.0025, tick)
+    return pub, graph.node.create_timer(T_S, tick)
 
 
 def test_plant_drops_bad_commands_and_goes_safe_when_they_stop(graph):
@@ -162,7 +164,7 @@ def test_controller_drops_malformed_states_and_withholds_on_stale_state(graph):
     def tick():
         for s in mode["send"]:
             pub.publish(JointState(position=s["position"], velocity=s["velocity"]))
-    graph.node.create_timer(0.0025, tick)
+    graph.node.create_timer(T_S, tick)
     graph.wait(lambda: len(probe.commands) > 20, what="commands from good states")
     reference = probe.commands[-1]
     mode["send"] = [good, *bad]
@@ -277,7 +279,7 @@ def test_strict_mode_refuses_a_stray_that_takes_the_dead_controllers_name(graph)
     impostor = rclpy.create_node(contract.CONTROLLER_NODE)  # the dead controller's name
     graph.executor.add_node(impostor)
     pub = impostor.create_publisher(Float64MultiArray, CMD, contract.rig_qos())
-    timer = impostor.create_timer(0.0025, lambda: pub.publish(Float64MultiArray(data=[0.0, 40.0, 0.0])))
+    timer = impostor.create_timer(T_S, lambda: pub.publish(Float64MultiArray(data=[0.0, 40.0, 0.0])))
     try:
         # (the killed writer stays in the DDS graph until its lease expires: refused meanwhile too)
         graph.wait(lambda: "changed" in probe.diag["robot_sim_node"][1], timeout_s=90, what="the new writer reported")
