@@ -142,6 +142,18 @@ class Graph:
         self.executor.add_node(self.node)
         return self.node
 
+    def collect(self, msg_type, topic: str, convert=lambda m: m, depth: int = contract.QOS_DEPTH) -> list:
+        """Subscribe the probe node to ``topic`` (rig QoS); the returned list grows by
+        ``convert(msg)`` for each message received while the test spins."""
+        got = []
+        self.node.create_subscription(msg_type, topic, lambda m: got.append(convert(m)), contract.rig_qos(depth))
+        return got
+
+    def kill(self, child) -> None:
+        """SIGKILL one of this graph's processes (a fault the test injects) and reap it."""
+        child.stopped_by_us = True
+        kill(child.popen)
+
     def spin(self, timeout_s: float = 0.02):
         self.executor.spin_once(timeout_sec=timeout_s)
         for c in self.children:

@@ -41,9 +41,7 @@ def test_rig_run_regulates_he1_to_within_one_degree(domain_id, tmp_path):
 
 
 def _raw_torques(graph):
-    got = []
-    graph.node.create_subscription(Float64MultiArray, RAW, lambda m: got.append(np.array(m.data)), contract.rig_qos())
-    return got
+    return graph.collect(Float64MultiArray, RAW, lambda m: np.array(m.data))
 
 
 def test_law_swap_shows_on_the_torque_topic_within_two_samples(graph):
@@ -92,9 +90,7 @@ def test_plant_switches_between_two_running_controllers(graph):
             "-p", "pd.kv_nms_per_deg:=[0.0, 0.0, 0.0]"]
     graph.start_node(contract.CONTROLLER_NODE, "-r", "__node:=ctrl_b", *zero, name="ctrl_b")
     graph.rclpy_node()
-    efforts = []
-    graph.node.create_subscription(JointState, contract.TRUE_JOINT_STATES,
-                                   lambda m: efforts.append(np.array(m.effort)), contract.rig_qos())
+    efforts = graph.collect(JointState, contract.TRUE_JOINT_STATES, lambda m: np.array(m.effort))
     graph.wait(lambda: len(efforts) > 5 and np.any(efforts[-1] != 0), what="the plant driven by controller_node")
     plant = graph.param_client(contract.PLANT_NODE)
     ok, reason = plant.set("command_topic", contract.controller_topic("torque_command", "ctrl_b"))

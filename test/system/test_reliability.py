@@ -5,8 +5,6 @@ protection is removed: a NaN would reach the truth's effort, the arm would keep 
 torque, the controller would keep commanding."""
 
 import math
-import os
-import signal
 
 import numpy as np
 import pytest
@@ -185,19 +183,13 @@ def test_controller_drops_malformed_states_and_withholds_on_stale_state(graph):
     graph.wait(lambda: len(probe.commands) > stopped + 10, what="commands again once the state is fresh")
 
 
-def _kill(child):
-    os.kill(child.popen.pid, signal.SIGKILL)
-    child.popen.wait(timeout=10)
-    child.stopped_by_us = True
-
-
 def test_killed_controller_plant_goes_safe_and_a_restarted_one_resumes(graph):
     graph.start_rig(plant_enabled=True)
     graph.rclpy_node()
     probe = Probe(graph)
     graph.wait(lambda: len(probe.truth) > 50 and np.any(probe.efforts()[-1] != 0), what="the arm driven")
     controller = next(c for c in graph.children if c.name == contract.CONTROLLER_NODE)
-    _kill(controller)
+    graph.kill(controller)
     k = len(probe.truth)
     graph.wait(lambda: len(probe.truth) > k + 300, what="samples after the kill")
     efforts = probe.efforts()[k:]
@@ -217,7 +209,7 @@ def test_killed_estimator_controller_withholds_and_plant_goes_safe(graph):
     probe = Probe(graph, commands=True)
     graph.wait(lambda: len(probe.truth) > 50 and np.any(probe.efforts()[-1] != 0), what="the arm driven")
     estimator = next(c for c in graph.children if c.name == contract.ESTIMATOR_NODE)
-    _kill(estimator)
+    graph.kill(estimator)
     graph.wait(lambda: probe.diag.get("controller_node", (0,))[0] == 2, what="the controller withholding")
     graph.wait(lambda: probe.diag.get("robot_sim_node", (0,))[0] == 2, what="the plant's drives disabled")
     probe.settle()
@@ -275,7 +267,7 @@ def test_strict_mode_refuses_a_stray_that_takes_the_dead_controllers_name(graph)
     graph.wait(lambda: probe.diag.get("robot_sim_node", (0, "", {}))[2].get("strict_pinned_gid"),
                what="the controller's writer pinned")
     pinned = probe.diag["robot_sim_node"][2]["strict_pinned_gid"]
-    _kill(next(c for c in graph.children if c.name == contract.CONTROLLER_NODE))
+    graph.kill(next(c for c in graph.children if c.name == contract.CONTROLLER_NODE))
     impostor = rclpy.create_node(contract.CONTROLLER_NODE)  # the dead controller's name
     graph.executor.add_node(impostor)
     pub = impostor.create_publisher(Float64MultiArray, CMD, contract.rig_qos())

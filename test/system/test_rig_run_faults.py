@@ -30,9 +30,7 @@ def test_killed_controller_ends_rig_run_non_zero_naming_it_and_keeps_the_bag(gra
                             "--log-dir", str(tmp_path / "logs")), rig_env())
     try:
         graph.rclpy_node()
-        efforts = []
-        graph.node.create_subscription(JointState, contract.TRUE_JOINT_STATES,
-                                       lambda m: efforts.append(np.array(m.effort)), contract.rig_qos())
+        efforts = graph.collect(JointState, contract.TRUE_JOINT_STATES, lambda m: np.array(m.effort))
         graph.wait(lambda: run.poll() is not None or sum(np.any(e != 0) for e in efforts[-400:]) > 200,
                    timeout_s=60, what="the run under way")
         assert run.poll() is None, run.communicate()
