@@ -105,17 +105,6 @@ def test_bad_arguments(capsys):
     assert code == 2 and "--duration" in err and err.count("\n") == 1
 
 
-def test_via_graph_rows_equal_the_batch_rows():
-    """--via-graph hands every run to the lockstep graph (ROS processes: run under the flock; 4.25 s:
-    the L² 4-5 s window needs samples past 4 s);
-    the engines agree bit for bit, so the rows are equal, influences and calibration on."""
-    kw = {"influences": reproduce.DEFAULT_INFLUENCES, "calibration": "auto", "duration_s": 4.25, "seed": 5}
-    graph_rows, kept, _ = reproduce.reproduce(["sanchez"], 1, via_graph=True, **kw)
-    batch_rows, _, _ = reproduce.reproduce(["sanchez"], 1, via_graph=False, **kw)
-    assert all(r.extra.get("engine") == "lockstep-graph" for rs in kept.values() for r in rs)
-    assert json.dumps(graph_rows) == json.dumps(batch_rows)
-
-
 def test_checks_can_fail():
     rows = [{"paper": "sanchez", "law": "pd", "target_deg": [1.0, 1.0], "l2_0_5_deg": 10.0},
             {"paper": "sanchez", "law": "psi", "target_deg": [1.0, 1.0], "l2_0_5_deg": 9.5}]

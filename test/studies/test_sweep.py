@@ -10,10 +10,10 @@ import copy
 import json
 import math
 import re
-from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import REPO
 
 from controller_node.settings import check
 from rig.base.errors import ConfigError
@@ -119,7 +119,7 @@ def test_spec_error_names_the_file_through_the_cli(tmp_path, capsys):
 
 def test_every_key_of_the_schema_is_documented_and_nothing_else():
     """The spec table of docs/sweeps.md names exactly the keys of :data:`KEYS`."""
-    doc = (Path(__file__).resolve().parents[1] / "docs" / "sweeps.md").read_text()
+    doc = (REPO / "docs" / "sweeps.md").read_text()
     table = doc.split("| key | default | meaning |", 1)[1].split("\n\n", 1)[0]
     documented = set()
     for line in table.splitlines()[2:]:
