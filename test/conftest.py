@@ -1,7 +1,7 @@
 """Shared fixtures. A test that starts ROS processes takes ``domain_id`` (or ``graph``, which
 uses it): its own domain id with localhost-only discovery; at the end every process of
-the graph is stopped, pass or fail, no process on the domain may remain, and the Fast DDS
-shared-memory files that killed processes left are removed (test/helpers.py)."""
+the graph is stopped, pass or fail, and no process on the domain may remain. After every
+test the Fast DDS shared-memory files that killed processes left are removed (test/helpers.py)."""
 
 import sys
 from pathlib import Path
@@ -16,13 +16,18 @@ from helpers import Graph, fresh_domain_id, processes_on_domain, stale_shm_clean
 EXIT_TIMEOUT_S = 15.0
 
 
+@pytest.fixture(autouse=True)
+def _no_stale_shm():
+    """Every test: the Fast DDS files its (killed) processes left in /dev/shm are removed."""
+    with stale_shm_cleanup():
+        yield
+
+
 @pytest.fixture
 def domain_id():
     domain = fresh_domain_id()
-    with stale_shm_cleanup():
-        yield domain
-        wait_for(lambda: not processes_on_domain(domain), EXIT_TIMEOUT_S,
-                 what=f"every process on domain {domain} to exit")
+    yield domain
+    wait_for(lambda: not processes_on_domain(domain), EXIT_TIMEOUT_S, what=f"every process on domain {domain} to exit")
 
 
 @pytest.fixture

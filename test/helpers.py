@@ -8,7 +8,7 @@
   and stops them all (the ``graph`` fixture in conftest.py does it even on failure);
   :func:`popen` and :func:`kill` do the same for a bare subprocess.
 - :func:`processes_on_domain` and :func:`stale_shm_cleanup` are the checks that nothing is
-  left behind: no process on the test's domain, no orphaned ``/dev/shm/fastrtps_*`` file.
+  left behind: no process on the test's domain, no orphaned ``/dev/shm/*fastrtps_*`` file.
 """
 
 from __future__ import annotations
@@ -181,18 +181,27 @@ class Graph:
 # -- /dev/shm ---------------------------------------------------------------------------------------
 
 def fastrtps_files() -> set[str]:
-    """Names of the Fast DDS shared-memory files in /dev/shm."""
+    """Names of the Fast DDS shared-memory files in /dev/shm: segments, ports and the ports' semaphores."""
     try:
-        return {p.name for p in SHM.iterdir() if p.name.startswith("fastrtps_")}
+        return {p.name for p in SHM.iterdir() if p.name.startswith(("fastrtps_", "sem.fastrtps_"))}
     except OSError:
         return set()
 
 
+def _rclpy_running() -> bool:
+    """Whether this process has a live rclpy context (whose own segments it still needs)."""
+    rclpy = sys.modules.get("rclpy")
+    return rclpy is not None and rclpy.ok()
+
+
 def shm_in_use() -> set[str]:
-    """Names of the /dev/shm files some live process maps or holds open."""
+    """Names of the /dev/shm files some live process maps or holds open. This process counts
+    only while its rclpy runs: after ``rclpy.shutdown`` Fast DDS keeps the segments of the peers
+    it talked to mapped until exit, and those of a killed peer are orphans all the same."""
     used = set()
+    me = str(os.getpid())
     for proc in Path("/proc").iterdir():
-        if not proc.name.isdigit():
+        if not proc.name.isdigit() or (proc.name == me and not _rclpy_running()):
             continue
         try:
             for line in (proc / "maps").read_text().splitlines():
@@ -210,7 +219,8 @@ def shm_in_use() -> set[str]:
 @contextlib.contextmanager
 def stale_shm_cleanup():
     """On exit, remove the fastrtps files that appeared inside the block and no live process
-    has open or mapped (Fast DDS leaves them behind a SIGKILLed process)."""
+    has open or mapped (Fast DDS leaves them behind a SIGKILLed process, and never removes
+    its ports' semaphores). conftest.py wraps every test in it."""
     before = fastrtps_files()
     try:
         yield
