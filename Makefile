@@ -23,6 +23,8 @@ run: $(STAMP)
 	$(BIN)/rig run
 
 test: $(STAMP)
+	$(BIN)/ruff format --check .
+	$(BIN)/ruff check .
 	$(BIN)/python -m pytest
 
 clean:

@@ -5,7 +5,7 @@ M(q) q̈ + C(q, q̇) q̇ + g(q) = u                       (docs/model.md §1 and
 The one implementation the plant runs (:mod:`robot_sim_node.stick_slip` calls it inside
 RK4; :mod:`robot_sim_node.dynamics` wraps it for numpy callers). The readable matrix forms
 M, C, g are test oracles (``test/oracles/dynamics.py``), checked against these and against
-Pinocchio built from the URDF (``test/test_dynamics.py``, ``test/test_fast_paths.py``).
+Pinocchio built from the URDF (``test/robot_sim_node/test_dynamics.py``, ``test/robot_sim_node/test_fast_paths.py``).
 
 Constants
 ---------

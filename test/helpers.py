@@ -38,6 +38,7 @@ TERNEUS = load_papers()["terneus_hyperbolic_family"]
 
 # -- waits -------------------------------------------------------------------------------------------
 
+
 def wait_for(cond, timeout_s: float, spin=None, what: str = "condition"):
     """Poll ``cond()`` (spinning ``spin(0.02)`` between polls if given, else waiting 20 ms)
     until it is truthy and return its value; fail the test after ``timeout_s`` seconds."""
@@ -56,12 +57,14 @@ def wait_for(cond, timeout_s: float, spin=None, what: str = "condition"):
 
 # -- domain ids -------------------------------------------------------------------------------------
 
+
 def fresh_domain_id() -> int:
     """A domain id no other test of this session has had and no DDS participant uses."""
     return pick_domain_id(*DOMAIN_RANGE)
 
 
 # -- processes --------------------------------------------------------------------------------------
+
 
 def popen(argv: list, env: dict, **kwargs) -> subprocess.Popen:
     """Start ``argv`` from the repository with text pipes for stdout and stderr."""
@@ -180,6 +183,7 @@ class Graph:
 
 # -- /dev/shm ---------------------------------------------------------------------------------------
 
+
 def fastrtps_files() -> set[str]:
     """Names of the Fast DDS shared-memory files in /dev/shm: segments, ports and the ports' semaphores."""
     try:
@@ -210,7 +214,7 @@ def shm_in_use() -> set[str]:
             for fd in (proc / "fd").iterdir():
                 target = os.readlink(fd)
                 if target.startswith("/dev/shm/"):
-                    used.add(target[len("/dev/shm/"):].split()[0])
+                    used.add(target[len("/dev/shm/") :].split()[0])
         except OSError:
             continue
     return used

@@ -99,8 +99,11 @@ def test_imports_run_downward(module):
 @pytest.mark.parametrize("package", NODE_PACKAGES)
 def test_node_packages_do_not_import_each_other(package):
     others = sorted(
-        t for m in MODULES if m.split(".")[0] == package for t in GRAPH[m] if t.split(".")[0] in NODE_PACKAGES
-        and t.split(".")[0] != package
+        t
+        for m in MODULES
+        if m.split(".")[0] == package
+        for t in GRAPH[m]
+        if t.split(".")[0] in NODE_PACKAGES and t.split(".")[0] != package
     )
     assert others == [], f"{package} imports another node package: {others}"
 

@@ -13,15 +13,31 @@ import subprocess
 import sys
 
 import pytest
+
 from helpers import REPO
 
 NODE_PACKAGES = ("robot_sim_node", "encoder_node", "controller_node")
-RIG_CORES = ("rig.base.contract", "rig.base.robots", "rig.base.guard", "rig.base.jit", "rig.base.gravity",
-             "rig.base.saturation", "rig.base.counter")
+RIG_CORES = (
+    "rig.base.contract",
+    "rig.base.robots",
+    "rig.base.guard",
+    "rig.base.jit",
+    "rig.base.gravity",
+    "rig.base.saturation",
+    "rig.base.counter",
+)
 EXPECTED = {
-    "robot_sim_node.dynamics", "robot_sim_node.friction", "robot_sim_node.plant", "robot_sim_node.rigid_body",
-    "robot_sim_node.stick_slip", "robot_sim_node.encoder", "robot_sim_node.urdf", "encoder_node.estimator",
-    "controller_node.laws", "controller_node.gravity", "controller_node.settings",
+    "robot_sim_node.dynamics",
+    "robot_sim_node.friction",
+    "robot_sim_node.plant",
+    "robot_sim_node.rigid_body",
+    "robot_sim_node.stick_slip",
+    "robot_sim_node.encoder",
+    "robot_sim_node.urdf",
+    "encoder_node.estimator",
+    "controller_node.laws",
+    "controller_node.gravity",
+    "controller_node.settings",
     *RIG_CORES,
 }
 #: Top-level packages made unimportable: rclpy and what only a node needs.
@@ -74,7 +90,10 @@ def core_modules():
 def import_blocked(modules, blocked=BLOCKED):
     proc = subprocess.run(
         [sys.executable, "-c", CHILD, json.dumps(blocked), *modules],
-        cwd=REPO, capture_output=True, text=True, timeout=120,
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=120,
     )
     assert proc.returncode == 0, proc.stderr
     return json.loads(proc.stdout.strip().splitlines()[-1])

@@ -31,6 +31,9 @@ def test_the_table_names_paths():
 
 
 def test_every_path_in_the_table_exists():
-    missing = [f"{folder} {name}" for folder, name in named_paths()
-               if not ((REPO / name).exists() or (REPO / folder / name).exists())]
+    missing = [
+        f"{folder} {name}"
+        for folder, name in named_paths()
+        if not ((REPO / name).exists() or (REPO / folder / name).exists())
+    ]
     assert missing == []

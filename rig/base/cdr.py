@@ -12,7 +12,7 @@ Encoding: CDR version 1, little endian, the 4-byte encapsulation header 00 01 00
 primitives aligned to their size from the end of that header; strings as uint32 length
 (with the terminating NUL) + bytes + NUL; sequences as uint32 count + elements; padding
 bytes zero (rclpy leaves them uninitialised; ``padding`` lists their offsets).
-``test/test_cdr.py`` checks every encoder against ``rclpy.serialization.serialize_message``
+``test/base/test_cdr.py`` checks every encoder against ``rclpy.serialization.serialize_message``
 byte for byte outside the padding, and round-trips it. Pure Python.
 """
 

@@ -6,7 +6,7 @@ that holds one imports its decorators from here. With numba installed (``require
 every decorated function is compiled on first use and its machine code cached on disk
 (``make`` warms the cache: ``python -m rig.engines.closed_loop``); with ``DD_RIG_NO_JIT=1`` in
 the environment, or without numba, the same source runs interpreted — slowly, to the same
-bits (``test/test_kernel.py``). No ``fastmath``: every operation is IEEE-754 double in the
+bits (``test/engines/test_kernel.py``). No ``fastmath``: every operation is IEEE-754 double in the
 order written and the elementary functions are libm's, so a node and the batch engine
 produce the same floating-point numbers.
 
@@ -21,7 +21,7 @@ decorated by ``@jit`` or ``@jit_noalloc``, and this one): ``NUMBA_CACHE_DIR`` =
 when it already was). Any change to any kernel
 source selects a new, empty directory, so a stale cache can never run. The cache root is
 ``$DD_RIG_CACHE_DIR``, else ``$XDG_CACHE_HOME/dd_rig/numba``, else ``~/.cache/dd_rig/numba``.
-A kernel module takes its constants only from kernel modules (``test/test_kernel.py`` checks
+A kernel module takes its constants only from kernel modules (``test/engines/test_kernel.py`` checks
 it), so every constant numba freezes is covered by the hash.
 """
 

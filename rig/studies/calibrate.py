@@ -3,7 +3,7 @@
 The paper's PD (Table V gains, gravity compensated with the printed g) stops far from its
 targets: [0.81, 11.97, 27.19] deg on [45, 45, 90] and [18, 39, 54] deg on [135, 70, 110].
 At such a rest the PD's torque kp·q̃ is held by something the controller does not know:
-friction, or gravity the controller under-compensates. Two readings (MODEL.md §1):
+friction, or gravity the controller under-compensates. Two readings (docs/model.md §1.8):
 
 ``friction``
     Coulomb = static friction per joint (Fs = Fc, so no stick band), gravity as printed.

@@ -48,7 +48,7 @@ N_ACTIVE = round(DURATION / T)
 
 def synthetic(n_active=N_ACTIVE):
     """Per-sample arrays of the synthetic run: k = 0 is t = 0 (the last rest sample)."""
-    k = np.arange(-REST + 1, n_active + 1)       # the rest samples are k <= 0
+    k = np.arange(-REST + 1, n_active + 1)  # the rest samples are k <= 0
     t = np.maximum(k, 0) * T
     e = QD[None, :] * np.exp(-t[:, None] / TAU_S[None, :])
     q = QD[None, :] - e
@@ -73,12 +73,24 @@ def write_synthetic(path, events=None, writer="ours", estimate=True, jitter_seed
         msgs.append((BASE_NS + int(t_s * 1e9), STATUS, "std_msgs/msg/String", {"data": status(law, target)}))
     for i in range(len(k)):
         qr, vr = np.radians(q[i]), np.radians(v[i])
-        msgs.append((int(logs[i]), contract.TRUE_JOINT_STATES, "sensor_msgs/msg/JointState",
-                     joint_state(int(stamps[i]), NAMES, qr, vr, tau[i])))
+        msgs.append(
+            (
+                int(logs[i]),
+                contract.TRUE_JOINT_STATES,
+                "sensor_msgs/msg/JointState",
+                joint_state(int(stamps[i]), NAMES, qr, vr, tau[i]),
+            )
+        )
         msgs.append((int(logs[i]) + 1000, TORQUE, "std_msgs/msg/Float64MultiArray", rbag.float64_array(tau[i])))
         if estimate:
-            msgs.append((int(logs[i]) + 100_000, contract.JOINT_STATES, "sensor_msgs/msg/JointState",
-                         joint_state(int(logs[i]) + 100_000, NAMES, qr, vr + math.radians(VEL_BIAS))))
+            msgs.append(
+                (
+                    int(logs[i]) + 100_000,
+                    contract.JOINT_STATES,
+                    "sensor_msgs/msg/JointState",
+                    joint_state(int(logs[i]) + 100_000, NAMES, qr, vr + math.radians(VEL_BIAS)),
+                )
+            )
     msgs.sort(key=lambda m: m[0])
     if writer == "ours":
         with BagWriter(path) as w:
@@ -106,13 +118,18 @@ def _rosbags_msg(ts, type_name, value):
         return types[type_name](types["std_msgs/msg/MultiArrayLayout"]([], 0), np.array(value["data"]))
     h = value["header"]["stamp"]
     header = types["std_msgs/msg/Header"](types["builtin_interfaces/msg/Time"](h["sec"], h["nanosec"]), "")
-    return types[type_name](header, value["name"], np.array(value["position"]), np.array(value["velocity"]),
-                            np.array(value["effort"], dtype=float))
+    return types[type_name](
+        header,
+        value["name"],
+        np.array(value["position"]),
+        np.array(value["velocity"]),
+        np.array(value["effort"], dtype=float),
+    )
 
 
 def closed_l2(a, b):
     """L² of the exponential decay over [a, b], in closed form."""
-    integral = np.sum(QD ** 2 * TAU_S / 2 * (np.exp(-2 * a / TAU_S) - np.exp(-2 * b / TAU_S)))
+    integral = np.sum(QD**2 * TAU_S / 2 * (np.exp(-2 * a / TAU_S) - np.exp(-2 * b / TAU_S)))
     return math.sqrt(integral / (b - a))
 
 
@@ -149,8 +166,9 @@ def test_l2_is_the_sample_mean(result):
     assert result["time_source"] == "header.stamp"
     assert result["l2_deg"] == pytest.approx(sampled_l2(0.0, DURATION), rel=1e-12)
     assert result["l2_last_1s_deg"] == pytest.approx(sampled_l2(DURATION - 1, DURATION), rel=1e-12)
-    np.testing.assert_allclose(result["steady_error_deg"], sampled_error(DURATION - 0.1, DURATION).mean(axis=0),
-                               rtol=1e-12)
+    np.testing.assert_allclose(
+        result["steady_error_deg"], sampled_error(DURATION - 0.1, DURATION).mean(axis=0), rtol=1e-12
+    )
     assert len(sampled_error(DURATION - 0.1, DURATION)) == round(metrics.STEADY_TAIL_S / T)
     # The sample mean is a Riemann sum of the integral: they differ by O(T).
     assert result["l2_deg"] == pytest.approx(closed_l2(0.0, DURATION), rel=T)
@@ -187,8 +205,16 @@ def test_the_other_indices(result):
 
 
 def test_required_json_keys(result):
-    for key in ("l2_deg", "l2_last_1s_deg", "steady_error_deg", "peak_torque_nm", "saturation_fraction",
-                "switches", "segments", "topics"):
+    for key in (
+        "l2_deg",
+        "l2_last_1s_deg",
+        "steady_error_deg",
+        "peak_torque_nm",
+        "saturation_fraction",
+        "switches",
+        "segments",
+        "topics",
+    ):
         assert key in result
     json.dumps(result)  # JSON-ready
 
@@ -218,20 +244,35 @@ def test_rosbags_writer_bag_and_bare_mcap_give_the_same_numbers(tmp_path, result
     other = analysis.analyze(write_synthetic(tmp_path / "by_rosbags", writer="rosbags"))
     bare = analysis.analyze(next((tmp_path / "by_rosbags").glob("*.mcap")))
     for r in (other, bare):
-        for key in ("l2_deg", "l2_last_1s_deg", "steady_error_deg", "peak_torque_nm", "saturation_fraction",
-                    "settling_time_s", "velocity_error", "switches"):
-            assert r[key] == pytest.approx(result[key], rel=1e-12) if not isinstance(result[key], dict) \
+        for key in (
+            "l2_deg",
+            "l2_last_1s_deg",
+            "steady_error_deg",
+            "peak_torque_nm",
+            "saturation_fraction",
+            "settling_time_s",
+            "velocity_error",
+            "switches",
+        ):
+            assert (
+                r[key] == pytest.approx(result[key], rel=1e-12)
+                if not isinstance(result[key], dict)
                 else r[key] == result[key]
+            )
 
 
 def test_switches_and_segments(tmp_path):
     target2 = [30.0, 45.0, 90.0]
-    path = write_synthetic(tmp_path / "switch", events=[
-        (-0.2, "he1", QD), (1.0004, "pd", QD), (3.0004, "pd", target2), (3.5, "pd", target2)])
+    path = write_synthetic(
+        tmp_path / "switch",
+        events=[(-0.2, "he1", QD), (1.0004, "pd", QD), (3.0004, "pd", target2), (3.5, "pd", target2)],
+    )
     r = analysis.analyze(path, rule=metrics.TRAPEZOID)
     assert r["law"] == "he1→pd"
     assert [(s["from"], s["to"], s["changed"]) for s in r["switches"]] == [
-        ("he1", "pd", ["law"]), ("pd", "pd", ["target_deg"])]
+        ("he1", "pd", ["law"]),
+        ("pd", "pd", ["target_deg"]),
+    ]
     # A status applies from the first truth sample received after it.
     assert [s["t_s"] for s in r["switches"]] == [pytest.approx(1.0025), pytest.approx(3.0025)]
     segs = r["segments"]
@@ -273,6 +314,7 @@ def test_compare(tmp_path, bag_path):
 
 # -- one L² for every summary ---------------------------------------------------------------
 
+
 @pytest.mark.parametrize("law", ["he1", "pd"])
 def test_analyze_of_a_batch_bag_equals_the_batch_summary(tmp_path, law):
     """``rig analyze`` of a batch run's bag and the batch summary: the same samples, the same numbers."""
@@ -295,7 +337,7 @@ def test_uniform_and_timed_samples_are_one_definition():
     r = run_experiment("buap_45_45_90", law="he2", duration_s=1.0)
     e = r.error_deg
     t_end = r.n_samples * r.period_s
-    timed = np.append(r.t, t_end)                       # the final state closes the run
+    timed = np.append(r.t, t_end)  # the final state closes the run
     e_timed = np.vstack([e, r.target_deg - np.degrees(r.q_final)])
     for t0, t1 in ((0.0, 1.0), (0.5, 1.0), (0.25, 0.75)):
         assert metrics.l2_deg(e, r.period_s, t0, t1) == metrics.l2_deg(e_timed, timed, t0, t1)
@@ -305,6 +347,7 @@ def test_uniform_and_timed_samples_are_one_definition():
     np.testing.assert_allclose(metrics.steady_error_deg(e, r.period_s), e[-k:].mean(axis=0), rtol=1e-15)
     k0, k1 = round(0.25 / r.period_s), round(0.75 / r.period_s)
     assert metrics.l2_deg(e, r.period_s, 0.25, 0.75) == pytest.approx(
-        math.sqrt(np.mean(np.sum(e[k0:k1] ** 2, axis=1))), rel=1e-15)
+        math.sqrt(np.mean(np.sum(e[k0:k1] ** 2, axis=1))), rel=1e-15
+    )
     with pytest.raises(ValueError, match="holds no sample"):
         metrics.l2_deg(e, r.period_s, *metrics.STATIONARY_WINDOW_S)

@@ -56,7 +56,7 @@ def test_multi_arrays_equal_rclpy(n):
     f = rng.normal(scale=100, size=n).tolist()
     enc = cdr.MultiArrayEncoder(n, "float64")
     assert_same(enc.encode(f), serialization.serialize_message(Float64MultiArray(data=f)), enc.padding)
-    i = rng.integers(-2**31, 2**31, size=n).tolist()
+    i = rng.integers(-(2**31), 2**31, size=n).tolist()
     enc = cdr.MultiArrayEncoder(n, "int32")
     assert_same(enc.encode(i), serialization.serialize_message(Int32MultiArray(data=i)), enc.padding)
     back = serialization.deserialize_message(cdr.MultiArrayEncoder(n, "int32").encode(i), Int32MultiArray)

@@ -6,19 +6,20 @@ import math
 
 import numpy as np
 import pytest
-from helpers import BUAP
-from oracles import encoder as oracle
 
 from encoder_node.estimator import BackwardDifference
 from rig.base.counter import wrap_int32, wrap_int32_array
 from rig.base.guard import JUMP, check_counts
+
+from helpers import BUAP
+from oracles import encoder as oracle
 
 INT32_MIN, INT32_MAX = int(np.iinfo(np.int32).min), int(np.iinfo(np.int32).max)
 CPR = BUAP["counts_per_rev"]
 T_S = BUAP["sample_period_s"]
 
 
-EDGES = [INT32_MAX, INT32_MAX + 1, INT32_MIN, INT32_MIN - 1, 0, -1, 2 ** 32, 2 ** 32 + 5]
+EDGES = [INT32_MAX, INT32_MAX + 1, INT32_MIN, INT32_MIN - 1, 0, -1, 2**32, 2**32 + 5]
 
 
 def test_wrap_int32_edges():

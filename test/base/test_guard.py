@@ -26,8 +26,8 @@ def test_check_vector_rejects_length_nonfinite_and_magnitude():
 
 def test_check_counts_is_wrap_safe_and_rejects_jumps():
     prev = np.array([2**31 - 1, 0, -5])
-    c, reason = check_counts([-2**31, 3, -7], 3, prev, 10)
-    assert reason is None and c.tolist() == [-2**31, 3, -7]
+    c, reason = check_counts([-(2**31), 3, -7], 3, prev, 10)
+    assert reason is None and c.tolist() == [-(2**31), 3, -7]
     assert check_counts([0, 0, 0], 3, prev, 10) == (None, "jump")
     assert check_counts([0, 0], 3) == (None, "length")
     assert check_counts([2**31, 0, 0], 3) == (None, "range")

@@ -32,8 +32,9 @@ def _run_cli(capsys, *argv):
 
 
 def test_cli_analyze_json_and_report(capsys, bag_path, tmp_path):
-    code, out, _err = _run_cli(capsys, "analyze", bag_path, "--json", "--csv", tmp_path / "x.csv",
-                              "--plots", tmp_path / "p")
+    code, out, _err = _run_cli(
+        capsys, "analyze", bag_path, "--json", "--csv", tmp_path / "x.csv", "--plots", tmp_path / "p"
+    )
     assert code == 0
     r = json.loads(out)
     assert r["l2_deg"] == pytest.approx(sampled_l2(0.0, DURATION), rel=1e-12)
@@ -49,12 +50,17 @@ def test_cli_bad_input_is_one_line_exit_2(capsys, tmp_path, bag_path):
     no_status = tmp_path / "no_status"
     with BagWriter(no_status) as w:
         ser = Serializer()
-        w.write(contract.TRUE_JOINT_STATES, 1, ser("sensor_msgs/msg/JointState", joint_state(1, NAMES, [0] * 3,
-                [0] * 3, [0] * 3)), type_name="sensor_msgs/msg/JointState")
+        w.write(
+            contract.TRUE_JOINT_STATES,
+            1,
+            ser("sensor_msgs/msg/JointState", joint_state(1, NAMES, [0] * 3, [0] * 3, [0] * 3)),
+            type_name="sensor_msgs/msg/JointState",
+        )
     no_truth = tmp_path / "no_truth"
     with BagWriter(no_truth) as w:
-        w.write(STATUS, 1, Serializer()("std_msgs/msg/String", {"data": status("pd", QD)}),
-                type_name="std_msgs/msg/String")
+        w.write(
+            STATUS, 1, Serializer()("std_msgs/msg/String", {"data": status("pd", QD)}), type_name="std_msgs/msg/String"
+        )
     cut = tmp_path / "cut"
     cut.mkdir()
     data = (bag_path / "synthetic_0.mcap").read_bytes()

@@ -1,19 +1,41 @@
 """`rig run`'s command line: its options become the run's settings, and a bad config is one
 line and exit status 2 (rig/cli/run.py)."""
 
-from helpers import rig
-
 from rig.cli import build_parser
 from rig.cli.run import settings_of
 from rig.engines.launcher import resolve_run
 
+from helpers import rig
+
 
 def test_cli_options_become_the_settings():
-    args = build_parser().parse_args(["run", "--mode", "lockstep", "--target", "10", "20", "30", "--no-record",
-                                      "--duration", "1.5", "--calibration", "auto", "--domain-id", "7"])
+    args = build_parser().parse_args(
+        [
+            "run",
+            "--mode",
+            "lockstep",
+            "--target",
+            "10",
+            "20",
+            "30",
+            "--no-record",
+            "--duration",
+            "1.5",
+            "--calibration",
+            "auto",
+            "--domain-id",
+            "7",
+        ]
+    )
     s = settings_of(args)
     assert (s.mode, s.target_deg, s.record, s.duration_s, s.calibration, s.domain_id) == (
-        "lockstep", (10.0, 20.0, 30.0), False, 1.5, "auto", 7)
+        "lockstep",
+        (10.0, 20.0, 30.0),
+        False,
+        1.5,
+        "auto",
+        7,
+    )
     run = resolve_run(s)
     assert run.experiment.controller["target_deg"] == [10.0, 20.0, 30.0] and run.plant_overrides is not None
     assert run.n_samples == round(1.5 / run.experiment.robot["sample_period_s"]) and not run.domain_id_picked

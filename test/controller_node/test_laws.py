@@ -12,8 +12,6 @@ import warnings
 import numpy as np
 import pytest
 import yaml
-from helpers import EXPERIMENT, REPO
-from oracles import laws as oracle
 
 from controller_node import laws
 from controller_node.gravity import nominal_gravity
@@ -22,6 +20,9 @@ from controller_node.settings import GAIN_PARAMETERS, check, regulator
 from rig.base import saturation
 from rig.base.robots import load_robot
 from rig.engines.experiment import load_experiment
+
+from helpers import EXPERIMENT, REPO
+from oracles import laws as oracle
 
 #: The scalar kernels, elementwise over arrays (each element one kernel call).
 he_f = np.vectorize(laws.he_f, otypes=[float])
@@ -305,8 +306,9 @@ def test_check_rejects_wrong_length(name):
 
 
 @pytest.mark.parametrize("name", ["target_deg", "he2.alpha_s_per_deg", "psi.kv_nm"])
-@pytest.mark.parametrize("value", [["a", 1.0, 2.0], "abc", 5.0, None, [1.0, float("nan"), 2.0],
-                                   [1.0, float("inf"), 0.0], [[1.0], 2.0, 3.0]])
+@pytest.mark.parametrize(
+    "value", [["a", 1.0, 2.0], "abc", 5.0, None, [1.0, float("nan"), 2.0], [1.0, float("inf"), 0.0], [[1.0], 2.0, 3.0]]
+)
 def test_check_rejects_non_numbers(name, value):
     reason = check(dict(experiment_values(), **{name: value}), ROBOT)
     assert reason and name in reason
@@ -320,6 +322,7 @@ def test_check_rejects_missing_gain():
 
 
 # -- the regulator's scalar fast path -------------------------------------------------------------
+
 
 @pytest.mark.parametrize("law", LAWS)
 def test_regulator_scalar_path_matches_control_torque(law):

@@ -18,7 +18,7 @@ T_S = BUAP["sample_period_s"]
 
 def test_first_sample_velocity_is_zero_and_position_is_the_count():
     est = BackwardDifference(CPR, T_S)
-    counts = [12345, -67890, 2 ** 31 - 1]
+    counts = [12345, -67890, 2**31 - 1]
     q, v = est.update(counts)
     np.testing.assert_array_equal(v, 0.0)
     np.testing.assert_allclose(q, 2 * np.pi * np.asarray(counts) / np.asarray(CPR), rtol=1e-15)
@@ -55,12 +55,12 @@ def test_counter_wrap_is_neither_a_jump_nor_a_spike():
     """Counts 2³¹−2 → −2³¹+1 are +3 counts: small positive velocity, continuous position."""
     est = BackwardDifference([CPR[1]], T_S)
     res = 2 * math.pi / CPR[1]
-    q0, _ = est.update([2 ** 31 - 2])
-    q1, v1 = est.update([-(2 ** 31) + 1])
+    q0, _ = est.update([2**31 - 2])
+    q1, v1 = est.update([-(2**31) + 1])
     assert v1[0] == pytest.approx(3 * res / T_S, rel=1e-12)
     assert q1[0] - q0[0] == pytest.approx(3 * res, rel=1e-9)
     # and back down through the wrap
-    q2, v2 = est.update([2 ** 31 - 1])
+    q2, v2 = est.update([2**31 - 1])
     assert v2[0] == pytest.approx(-2 * res / T_S, rel=1e-12)
     assert q2[0] - q1[0] == pytest.approx(-2 * res, rel=1e-9)
 
@@ -71,7 +71,7 @@ def test_wrap_through_quantize_and_estimator():
     est = BackwardDifference([cpr], T_S)
     res = 2 * math.pi / cpr
     speed = 20.0  # rad/s ≈ 8344 counts per sample
-    q_wrap = 2 * math.pi * 2 ** 31 / cpr  # angle of the first wrapped count
+    q_wrap = 2 * math.pi * 2**31 / cpr  # angle of the first wrapped count
     wrapped = False
     q_first = None
     for k in range(200):

@@ -7,13 +7,14 @@ import math
 import numpy as np
 import pytest
 import yaml
-from helpers import BUAP, TERNEUS
 
 from rig.analysis import metrics
 from rig.base.errors import ConfigError
 from rig.base.robots import config_dir, load_robot
 from rig.engines.batch import Influences, run_experiment
 from rig.engines.experiment import load_experiment, load_plant_overrides
+
+from helpers import BUAP, TERNEUS
 
 SHORT = 0.25  # s: 100 samples
 CPR = np.array(BUAP["counts_per_rev"])
@@ -28,6 +29,7 @@ def preset(name="buap_45_45_90"):
 
 
 # -- the loader ------------------------------------------------------------------------------
+
 
 def test_loader_reads_a_preset_as_the_nodes_do():
     exp = load_experiment("buap_45_45_90")
@@ -49,10 +51,17 @@ def test_loader_reads_a_preset_as_the_nodes_do():
 
 
 def test_loader_takes_a_dict_and_node_defaults():
-    d = {"/**": {"ros__parameters": {"robot": "buap_3dof"}},
-         "controller_node": {"ros__parameters": {"law": "pd", "target_deg": [10.0, 20.0, 30.0],
-                                                 "pd": {"kp_nm_per_deg": [0.1, 0.2, 0.03]}}},
-         "robot_sim_node": {"ros__parameters": {"substeps": 2, "gravity_nm": [2.0, 0.5]}}}
+    d = {
+        "/**": {"ros__parameters": {"robot": "buap_3dof"}},
+        "controller_node": {
+            "ros__parameters": {
+                "law": "pd",
+                "target_deg": [10.0, 20.0, 30.0],
+                "pd": {"kp_nm_per_deg": [0.1, 0.2, 0.03]},
+            }
+        },
+        "robot_sim_node": {"ros__parameters": {"substeps": 2, "gravity_nm": [2.0, 0.5]}},
+    }
     exp = load_experiment(d)
     assert exp.path == "<dict>"
     assert exp.controller["pd.kp_nm_per_deg"] == [0.1, 0.2, 0.03]
@@ -68,19 +77,37 @@ def _bad(mutate):
 
 BAD = [
     (lambda d: d["controller_node"]["ros__parameters"].update(law="pid"), "controller_node.law", "unknown law"),
-    (lambda d: d["controller_node"]["ros__parameters"].update(target_deg=[45, 45, 90]),
-     "controller_node.target_deg", "decimal point"),
-    (lambda d: d["controller_node"]["ros__parameters"]["he1"].update(kv_nm=[1.0, 2.0]),
-     "controller_node.he1.kv_nm", "3 values"),
-    (lambda d: d["controller_node"]["ros__parameters"]["he2"].update(kv_nm=[1.0, -2.0, 0.1]),
-     "controller_node.he2.kv_nm", ">= 0"),
-    (lambda d: d["controller_node"]["ros__parameters"].update(target_deg=[45.0, 170.0, 90.0]),
-     "controller_node.target_deg", "outside"),
-    (lambda d: d["controller_node"]["ros__parameters"]["he1"].update(kvnm=[1.0, 2.0, 3.0]),
-     "controller_node.he1.kvnm", "unknown parameter"),
+    (
+        lambda d: d["controller_node"]["ros__parameters"].update(target_deg=[45, 45, 90]),
+        "controller_node.target_deg",
+        "decimal point",
+    ),
+    (
+        lambda d: d["controller_node"]["ros__parameters"]["he1"].update(kv_nm=[1.0, 2.0]),
+        "controller_node.he1.kv_nm",
+        "3 values",
+    ),
+    (
+        lambda d: d["controller_node"]["ros__parameters"]["he2"].update(kv_nm=[1.0, -2.0, 0.1]),
+        "controller_node.he2.kv_nm",
+        ">= 0",
+    ),
+    (
+        lambda d: d["controller_node"]["ros__parameters"].update(target_deg=[45.0, 170.0, 90.0]),
+        "controller_node.target_deg",
+        "outside",
+    ),
+    (
+        lambda d: d["controller_node"]["ros__parameters"]["he1"].update(kvnm=[1.0, 2.0, 3.0]),
+        "controller_node.he1.kvnm",
+        "unknown parameter",
+    ),
     (lambda d: d["robot_sim_node"]["ros__parameters"].update(substeps=0), "robot_sim_node.substeps", "integer"),
-    (lambda d: d["robot_sim_node"]["ros__parameters"].update(gravity_nm=[1.0]), "robot_sim_node.gravity_nm",
-     "2 values"),
+    (
+        lambda d: d["robot_sim_node"]["ros__parameters"].update(gravity_nm=[1.0]),
+        "robot_sim_node.gravity_nm",
+        "2 values",
+    ),
     (lambda d: d["/**"]["ros__parameters"].update(robot="puma560"), "robot", "unknown robot"),
     (lambda d: d.update(controller_node={"parameters": {}}), "controller_node", "ros__parameters"),
 ]
@@ -118,6 +145,7 @@ def test_run_overrides_are_checked_too():
 
 # -- the arithmetic --------------------------------------------------------------------------
 
+
 def reference_loop(config, law, n):
     """The nodes' sample order written out by hand with the cores: quantise, estimate, command, step."""
     from controller_node.settings import regulator
@@ -129,8 +157,13 @@ def reference_loop(config, law, n):
 
     exp = load_experiment(config).with_controller(law=law)
     robot = exp.robot
-    plant = Plant(build_model(robot), Friction.from_dict(robot["friction"], 1.0), robot["torque_limit_nm"],
-                  robot["sample_period_s"], exp.plant["substeps"])
+    plant = Plant(
+        build_model(robot),
+        Friction.from_dict(robot["friction"], 1.0),
+        robot["torque_limit_nm"],
+        robot["sample_period_s"],
+        exp.plant["substeps"],
+    )
     est = BackwardDifference(robot["counts_per_rev"], robot["sample_period_s"])
     reg = regulator(exp.controller, robot)
     q, tau = [], []
@@ -158,7 +191,7 @@ def test_result_arrays_and_sample_order():
     for name in ("q", "qd", "q_est", "qd_est", "tau_cmd", "tau_raw", "tau_applied", "counts"):
         assert getattr(r, name).shape == (n, 3), name
     assert np.allclose(np.diff(r.t), T_S) and r.t[0] == 0.0
-    assert np.all(r.q[0] == 0) and np.all(r.qd_est[0] == 0)          # at rest at home, first sample v = 0
+    assert np.all(r.q[0] == 0) and np.all(r.qd_est[0] == 0)  # at rest at home, first sample v = 0
     # sample k's estimate is the quantised true state of sample k
     assert np.all(np.abs(r.q_est - r.q) <= 2 * np.pi / CPR + 1e-15)
     # the saturated command is the raw one clipped
@@ -208,7 +241,7 @@ def test_each_influence_changes_the_run_only_when_on(name):
 def test_influences_do_what_they_say():
     r = run_experiment("buap_45_45_90", law="pd", duration_s=SHORT, seed=5, influences=ON)
     q0 = np.array(r.plant["q0_rad"])
-    assert np.all(q0 >= 0) and np.all(q0 < 2 * np.pi / CPR) and np.any(q0 > 0)   # inside the zero count
+    assert np.all(q0 >= 0) and np.all(q0 < 2 * np.pi / CPR) and np.any(q0 > 0)  # inside the zero count
     assert np.all(r.counts[0] == 0)
     f = np.array(r.plant["friction_factors"])
     assert np.all(f != 1.0) and np.all(np.abs(f - 1) < 0.5)
@@ -221,8 +254,13 @@ def test_influences_do_what_they_say():
 
 def test_switching_one_influence_on_keeps_the_others_draws():
     a = run_experiment("buap_45_45_90", law="pd", duration_s=SHORT, seed=4, influences={"friction_variation": 0.05})
-    b = run_experiment("buap_45_45_90", law="pd", duration_s=SHORT, seed=4,
-                       influences={"friction_variation": 0.05, "torque_noise_frac": 0.01})
+    b = run_experiment(
+        "buap_45_45_90",
+        law="pd",
+        duration_s=SHORT,
+        seed=4,
+        influences={"friction_variation": 0.05, "torque_noise_frac": 0.01},
+    )
     assert a.plant["friction_factors"] == b.plant["friction_factors"]
 
 
@@ -238,15 +276,16 @@ def test_bad_influences():
 
 # -- indices ---------------------------------------------------------------------------------
 
+
 def test_indices_on_closed_forms():
     T = T_S
     n, four_s = round(5.0 / T), round(4.0 / T)
     e = np.zeros((n, 3))
-    e[:four_s] = [3.0, 4.0, 0.0]        # ‖q̃‖ = 5 for 0–4 s
-    e[four_s:] = [0.0, 0.0, 1.0]        # 1 for 4–5 s
+    e[:four_s] = [3.0, 4.0, 0.0]  # ‖q̃‖ = 5 for 0–4 s
+    e[four_s:] = [0.0, 0.0, 1.0]  # 1 for 4–5 s
     assert metrics.l2_deg(e, T, 4.0, 5.0) == pytest.approx(1.0)
     assert metrics.l2_deg(e, T, 0.0, 5.0) == pytest.approx(math.sqrt((25 * 4 + 1) / 5))
-    e[-round(0.1 / T):] = [0.0, 0.0, 2.0]  # the last 0.1 s
+    e[-round(0.1 / T) :] = [0.0, 0.0, 2.0]  # the last 0.1 s
     assert list(metrics.steady_error_deg(e, T)) == [0.0, 0.0, 2.0]
     with pytest.raises(ValueError):
         metrics.l2_deg(e, T, 6.0, 7.0)
@@ -255,13 +294,14 @@ def test_indices_on_closed_forms():
 def test_result_indices_match_the_arrays():
     r = run_experiment("buap_45_45_90", law="he1", duration_s=1.0)
     err = r.target_deg - np.degrees(r.q)
-    assert r.l2_deg(0.0, 1.0) == pytest.approx(math.sqrt(np.mean(np.sum(err ** 2, axis=1))), rel=1e-12)
-    assert r.steady_error_deg == pytest.approx(err[-round(0.1 / T_S):].mean(axis=0))
+    assert r.l2_deg(0.0, 1.0) == pytest.approx(math.sqrt(np.mean(np.sum(err**2, axis=1))), rel=1e-12)
+    assert r.steady_error_deg == pytest.approx(err[-round(0.1 / T_S) :].mean(axis=0))
     with pytest.raises(ValueError):
         _ = r.l2_4_5_deg  # a 1 s run has no 4–5 s window
 
 
 # -- bags ------------------------------------------------------------------------------------
+
 
 def test_a_batch_run_writes_a_bag_of_the_graph_topics(tmp_path):
     from rig.bags import open_bag

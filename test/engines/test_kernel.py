@@ -21,11 +21,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import BUAP, REPO
 
 from rig.base import jit
 from rig.engines.batch import run_experiment
 from robot_sim_node.encoder import quantize_into
+
+from helpers import BUAP, REPO
 
 INFLUENCES = {"q0_dither_counts": 1.0, "friction_variation": 0.2, "torque_noise_frac": 0.02}
 
@@ -54,8 +55,14 @@ def test_kernel_is_compiled_here():
 @pytest.mark.timeout(600)
 def test_compiled_equals_interpreted_bit_for_bit():
     env = dict(os.environ, DD_RIG_NO_JIT="1")
-    res = subprocess.run([sys.executable, "-c", CHILD, json.dumps(INFLUENCES), json.dumps(COMPARED)], cwd=REPO,
-                         env=env, capture_output=True, text=True, timeout=540)
+    res = subprocess.run(
+        [sys.executable, "-c", CHILD, json.dumps(INFLUENCES), json.dumps(COMPARED)],
+        cwd=REPO,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=540,
+    )
     assert res.returncode == 0, res.stderr[-2000:]
     interpreted = json.loads(res.stdout)
     stuck_seen = False
@@ -85,8 +92,14 @@ def test_batch_loop_equals_the_node_objects_stepped_one_by_one():
     robot = exp.robot
     draws = draw(5, robot["counts_per_rev"], robot["torque_limit_nm"], **INFLUENCES)
     friction = draws.friction(Friction.from_dict(exp.plant["friction"], exp.plant["friction_scale"]))
-    plant = Plant(build_model(robot), friction,
-                  robot["torque_limit_nm"], robot["sample_period_s"], exp.plant["substeps"], q0_rad=draws.q0_rad)
+    plant = Plant(
+        build_model(robot),
+        friction,
+        robot["torque_limit_nm"],
+        robot["sample_period_s"],
+        exp.plant["substeps"],
+        q0_rad=draws.q0_rad,
+    )
     est = BackwardDifference(robot["counts_per_rev"], robot["sample_period_s"])
     reg = regulator(exp.controller, robot)
     for k in range(r.n_samples):
@@ -133,7 +146,7 @@ def _project_imports(path: Path) -> set:
         if isinstance(node, ast.ImportFrom):
             base = node.module or ""
             if node.level:
-                parts = package.split(".")[:len(package.split(".")) - node.level + 1]
+                parts = package.split(".")[: len(package.split(".")) - node.level + 1]
                 base = ".".join([*parts, base] if base else parts)
             out.add(base)
         elif isinstance(node, ast.Import):
@@ -146,9 +159,19 @@ def test_every_kernel_module_is_hashed_and_takes_constants_only_from_kernel_modu
     itself be in the hash, or a changed constant there could run stale code."""
     sources = jit.kernel_sources()
     names = {".".join(p.relative_to(jit.SOURCE_ROOT).with_suffix("").parts) for p in sources}
-    assert {"rig.base.jit", "robot_sim_node.rigid_body", "robot_sim_node.stick_slip", "robot_sim_node.friction",
-            "robot_sim_node.encoder", "encoder_node.estimator", "controller_node.laws", "rig.base.gravity",
-            "rig.base.saturation", "rig.base.counter", "rig.engines.closed_loop"} <= names
+    assert {
+        "rig.base.jit",
+        "robot_sim_node.rigid_body",
+        "robot_sim_node.stick_slip",
+        "robot_sim_node.friction",
+        "robot_sim_node.encoder",
+        "encoder_node.estimator",
+        "controller_node.laws",
+        "rig.base.gravity",
+        "rig.base.saturation",
+        "rig.base.counter",
+        "rig.engines.closed_loop",
+    } <= names
     for path in sources:
         imported = _project_imports(path)
         assert imported <= names, f"{path.name} imports non-kernel project modules {sorted(imported - names)}"
@@ -181,8 +204,10 @@ def test_cache_dir_changes_when_any_kernel_source_changes(tmp_path):
 def test_numba_caches_in_the_hash_named_directory(tmp_path):
     """A child interpreter sets NUMBA_CACHE_DIR to <root>/<hash> before numba loads and writes its
     cache there, whatever NUMBA_CACHE_DIR it inherited."""
-    child = ("import os, numba; from rig.base import jit; from robot_sim_node.encoder import quantize; "
-             "quantize([0.1], [4096]); print(os.environ['NUMBA_CACHE_DIR']); print(numba.config.CACHE_DIR)")
+    child = (
+        "import os, numba; from rig.base import jit; from robot_sim_node.encoder import quantize; "
+        "quantize([0.1], [4096]); print(os.environ['NUMBA_CACHE_DIR']); print(numba.config.CACHE_DIR)"
+    )
     env = dict(os.environ, DD_RIG_CACHE_DIR=str(tmp_path), NUMBA_CACHE_DIR=str(tmp_path / "elsewhere"))
     env.pop("DD_RIG_NO_JIT", None)
     out = subprocess.run([sys.executable, "-c", child], cwd=REPO, env=env, capture_output=True, text=True, timeout=300)

@@ -5,10 +5,8 @@ tables; test/runtime/test_declared_parameters.py checks that each node declares 
 its table.
 """
 
-
 import pytest
 import yaml
-from helpers import REPO
 from test_pure_imports import import_blocked
 
 from controller_node.laws import LAWS
@@ -18,6 +16,8 @@ from rig.base.params import Param
 from rig.base.robots import ROBOTS, config_dir, load_robot
 from rig.engines.experiment import CONTROLLER, PLANT, TABLES, load_experiment, swept_value_reason
 from rig.engines.parameter_reference import REFERENCE, reference
+
+from helpers import REPO
 
 EXPERIMENTS = sorted(config_dir().glob("*.yaml"))
 ROWS = [(node, p) for node, table in TABLES.items() for p in table]
@@ -108,19 +108,27 @@ def test_an_unknown_parameter_names_the_file_and_the_key(tmp_path, node):
 def _out_of_range(p: Param):
     """Values just outside a scalar row's bounds, of the row's type."""
     step = 1 if p.type == "int" else 1.0
-    return [v for v in ((p.min - step) if p.min is not None else None,
-                        (p.max + step) if p.max is not None and p.max < 2**62 else None) if v is not None]
+    return [
+        v
+        for v in (
+            (p.min - step) if p.min is not None else None,
+            (p.max + step) if p.max is not None and p.max < 2**62 else None,
+        )
+        if v is not None
+    ]
 
 
-@pytest.mark.parametrize("row", [r for r in ROWS if r[1].scope == "experiment" and r[1].type in ("int", "double")
-                                 and _out_of_range(r[1])], ids=_id)
+@pytest.mark.parametrize(
+    "row",
+    [r for r in ROWS if r[1].scope == "experiment" and r[1].type in ("int", "double") and _out_of_range(r[1])],
+    ids=_id,
+)
 def test_an_experiment_value_out_of_range_or_of_another_type_is_refused(tmp_path, row):
     node, p = row
     for value in _out_of_range(p):
         _refused(_write(tmp_path, node, p.name, value), f"{node}.{p.name}", "expected")
     other = float(p.default) if p.type == "int" else int(p.default)
-    _refused(_write(tmp_path, node, p.name, other), f"{node}.{p.name}", "an integer" if p.type == "int" else
-             "a double")
+    _refused(_write(tmp_path, node, p.name, other), f"{node}.{p.name}", "an integer" if p.type == "int" else "a double")
 
 
 @pytest.mark.parametrize("node", list(TABLES))

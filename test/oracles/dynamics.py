@@ -24,11 +24,17 @@ def mass_matrix(model, q):
     s2, c2 = math.sin(q[1]), math.cos(q[1])
     s23, c23 = math.sin(q[1] + q[2]), math.cos(q[1] + q[2])
     c3 = math.cos(q[2])
-    m11 = (p.I1_kgm2 + (I2x + m2 * lc2 ** 2) * s2 ** 2 + I2z * c2 ** 2 + I3x * s23 ** 2 + I3z * c23 ** 2
-           + m3 * (l2 * s2 + lc3 * s23) ** 2)
-    m22 = I2y + m2 * lc2 ** 2 + I3y + m3 * (l2 ** 2 + lc3 ** 2 + 2 * l2 * lc3 * c3)
-    m23 = I3y + m3 * (lc3 ** 2 + l2 * lc3 * c3)
-    m33 = I3y + m3 * lc3 ** 2
+    m11 = (
+        p.I1_kgm2
+        + (I2x + m2 * lc2**2) * s2**2
+        + I2z * c2**2
+        + I3x * s23**2
+        + I3z * c23**2
+        + m3 * (l2 * s2 + lc3 * s23) ** 2
+    )
+    m22 = I2y + m2 * lc2**2 + I3y + m3 * (l2**2 + lc3**2 + 2 * l2 * lc3 * c3)
+    m23 = I3y + m3 * (lc3**2 + l2 * lc3 * c3)
+    m33 = I3y + m3 * lc3**2
     return np.array([[m11, 0.0, 0.0], [0.0, m22, m23], [0.0, m23, m33]])
 
 
@@ -43,14 +49,19 @@ def coriolis_matrix(model, q, qd):
     s23, c23 = math.sin(q[1] + q[2]), math.cos(q[1] + q[2])
     s3 = math.sin(q[2])
     b = m3 * l2 * lc3
-    h2 = ((I2x - I2z + m2 * lc2 ** 2 + m3 * l2 ** 2) * s2 * c2 + (I3x - I3z + m3 * lc3 ** 2) * s23 * c23
-          + b * math.sin(2 * q[1] + q[2]))
-    h3 = (I3x - I3z + m3 * lc3 ** 2) * s23 * c23 + b * s2 * c23
-    return np.array([
-        [h2 * d2 + h3 * d3, h2 * d1, h3 * d1],
-        [-h2 * d1, -b * s3 * d3, -b * s3 * (d2 + d3)],
-        [-h3 * d1, b * s3 * d2, 0.0],
-    ])
+    h2 = (
+        (I2x - I2z + m2 * lc2**2 + m3 * l2**2) * s2 * c2
+        + (I3x - I3z + m3 * lc3**2) * s23 * c23
+        + b * math.sin(2 * q[1] + q[2])
+    )
+    h3 = (I3x - I3z + m3 * lc3**2) * s23 * c23 + b * s2 * c23
+    return np.array(
+        [
+            [h2 * d2 + h3 * d3, h2 * d1, h3 * d1],
+            [-h2 * d1, -b * s3 * d3, -b * s3 * (d2 + d3)],
+            [-h3 * d1, b * s3 * d2, 0.0],
+        ]
+    )
 
 
 def gravity(model, q):
@@ -85,7 +96,7 @@ def _sanchez_terms(model):
     p = model.params
     sb = math.sin(p.beta_rad)
     a = p.l1_m * math.cos(p.alpha_rad) - p.lc2_m * math.cos(p.beta_rad)
-    B = p.m2_kg * p.lc2_m ** 2 * sb ** 2
+    B = p.m2_kg * p.lc2_m**2 * sb**2
     return p, a, B, sb
 
 
@@ -93,7 +104,7 @@ def _sanchez_mass(model, q):
     """m11 = I1 + m1 lc1² cos² α + m2 a² + B s2², m12 = m2 lc2 a sin β c2, m22 = I2 + B (docs/model.md §3)."""
     p, a, B, sb = _sanchez_terms(model)
     s2, c2 = math.sin(q[1]), math.cos(q[1])
-    m11 = p.I1_kgm2 + p.m1_kg * p.lc1_m ** 2 * math.cos(p.alpha_rad) ** 2 + p.m2_kg * a ** 2 + B * s2 ** 2
+    m11 = p.I1_kgm2 + p.m1_kg * p.lc1_m**2 * math.cos(p.alpha_rad) ** 2 + p.m2_kg * a**2 + B * s2**2
     m12 = p.m2_kg * p.lc2_m * a * sb * c2
     return np.array([[m11, m12], [m12, p.I2_kgm2 + B]])
 

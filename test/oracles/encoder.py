@@ -9,7 +9,7 @@ import numpy as np
 
 def wrap_int32(counts):
     """Two's-complement int32 reading of integers: ((c + 2³¹) mod 2³²) − 2³¹, int64 array."""
-    return np.array([((int(c) + 2 ** 31) % 2 ** 32) - 2 ** 31 for c in np.atleast_1d(counts)], dtype=np.int64)
+    return np.array([((int(c) + 2**31) % 2**32) - 2**31 for c in np.atleast_1d(counts)], dtype=np.int64)
 
 
 def quantize(q_rad, counts_per_rev):

@@ -12,5 +12,5 @@ def sliding(friction, qd, direction):
     ``direction`` (±1 or 0) of shape (n,).
     """
     f = friction
-    stribeck = (f.static_nm - f.coulomb_nm) * np.exp(-(qd / f.stribeck_velocity_rad_per_s) ** 2)
+    stribeck = (f.static_nm - f.coulomb_nm) * np.exp(-((qd / f.stribeck_velocity_rad_per_s) ** 2))
     return np.where(direction != 0, f.viscous_nms_per_rad * qd + direction * (f.coulomb_nm + stribeck), 0.0)

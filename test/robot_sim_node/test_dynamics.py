@@ -14,9 +14,6 @@ import re
 
 import numpy as np
 import pytest
-from helpers import BUAP, EXPERIMENT, REPO, TERNEUS
-from oracles import dynamics as oracle
-from oracles.dynamics import energy, kinetic_energy
 
 from rig.base.robots import load_robot
 from rig.engines.experiment import load_experiment
@@ -24,6 +21,10 @@ from robot_sim_node.dynamics import Buap3Dof, Sanchez2Dof, build_model
 from robot_sim_node.friction import Friction
 from robot_sim_node.plant import Plant
 from robot_sim_node.urdf import urdf_from_robot
+
+from helpers import BUAP, EXPERIMENT, REPO, TERNEUS
+from oracles import dynamics as oracle
+from oracles.dynamics import energy, kinetic_energy
 
 T_S = BUAP["sample_period_s"]
 SUBSTEPS = load_experiment(EXPERIMENT).plant["substeps"]  # RK4 steps per sample
@@ -97,8 +98,9 @@ def test_mdot_minus_2c_is_skew_symmetric(name):
         S = Mdot - 2.0 * oracle.coriolis_matrix(model, q, v)
         assert np.abs(S + S.T).max() < 1e-7 * (1.0 + np.abs(Mdot).max()), (q, v, S)
         # and C itself is not trivially skew-compatible: Ṁ = C + Cᵀ
-        np.testing.assert_allclose(Mdot, oracle.coriolis_matrix(model, q, v) + oracle.coriolis_matrix(model, q, v).T,
-                                   atol=1e-7)
+        np.testing.assert_allclose(
+            Mdot, oracle.coriolis_matrix(model, q, v) + oracle.coriolis_matrix(model, q, v).T, atol=1e-7
+        )
 
 
 @pytest.mark.parametrize("name", models())
@@ -206,8 +208,9 @@ def test_urdf_follows_the_robot_file(buap_robot):
     robot = copy.deepcopy(buap_robot)
     robot["nominal_gravity_nm"] = [2.5, 0.7]
     ph = robot["physical"]
-    ph.update(m2_kg=5.0, m3_kg=1.7, l2_m=0.4, l3_m=0.35, I1_kgm2=0.21,
-              I2_kgm2=[0.9, 1.1, 0.05], I3_kgm2=[0.07, 0.08, 0.004])
+    ph.update(
+        m2_kg=5.0, m3_kg=1.7, l2_m=0.4, l3_m=0.35, I1_kgm2=0.21, I2_kgm2=[0.9, 1.1, 0.05], I3_kgm2=[0.07, 0.08, 0.004]
+    )
     assert_matches_pinocchio(robot, seed=6, count=50)
     assert urdf_from_robot(robot) != urdf_from_robot(buap_robot)
 
@@ -240,7 +243,8 @@ def test_committed_urdf_is_generated_from_config(buap_robot):
     """
     committed = (REPO / "description" / "buap_3dof.urdf").read_text()
     assert committed == urdf_from_robot(buap_robot), (
-        "description/buap_3dof.urdf is stale: run `python -m robot_sim_node.urdf > description/buap_3dof.urdf`")
+        "description/buap_3dof.urdf is stale: run `python -m robot_sim_node.urdf > description/buap_3dof.urdf`"
+    )
 
 
 # -- the 2-DOF robot of paper 000 --------------------------------------------------------------
@@ -272,8 +276,15 @@ def test_sanchez_matches_model_md_numbers(sanchez):
 def test_energy_conserved_without_friction_or_torque(buap_robot, buap):
     """τ = 0, no friction: |E(t) − E(0)| < 1e-9 J over 10 s at 5 × 0.5 ms RK4 (measured
     ~2e-12 J for this 4.3 J motion, with several velocity sign changes)."""
-    plant = Plant(buap, Friction.none(3), buap_robot["torque_limit_nm"], T_S, SUBSTEPS,
-                  q0_rad=[0.3, 0.8, -0.5], qd0_rad_per_s=[1.0, -2.0, 3.0])
+    plant = Plant(
+        buap,
+        Friction.none(3),
+        buap_robot["torque_limit_nm"],
+        T_S,
+        SUBSTEPS,
+        q0_rad=[0.3, 0.8, -0.5],
+        qd0_rad_per_s=[1.0, -2.0, 3.0],
+    )
     e0 = energy(buap, plant.q, plant.qd)
     assert e0 > 4.0
     drift = 0.0
@@ -433,9 +444,9 @@ def test_torque_clamp_at_the_limits(buap_robot, buap):
 
 
 def test_sliding_friction_kernel_equals_the_oracle(buap_robot):
-    from oracles.friction import sliding
-
     from robot_sim_node.friction import FrictionRow, sliding_friction
+
+    from oracles.friction import sliding
 
     friction = stribeck(buap_robot)
     fr = friction.rows()

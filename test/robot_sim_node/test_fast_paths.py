@@ -4,11 +4,12 @@ import itertools
 
 import numpy as np
 import pytest
-from oracles import dynamics as oracle
 
 from rig.base.robots import load_robot
 from robot_sim_node.dynamics import build_model
 from robot_sim_node.rigid_body import solve_free
+
+from oracles import dynamics as oracle
 
 
 @pytest.mark.parametrize("name", ["buap_3dof", "sanchez_2dof"])

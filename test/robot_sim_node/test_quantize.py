@@ -7,10 +7,11 @@ import math
 
 import numpy as np
 import pytest
-from helpers import BUAP, TERNEUS
-from oracles import encoder as oracle
 
 from robot_sim_node.encoder import quantize
+
+from helpers import BUAP, TERNEUS
+from oracles import encoder as oracle
 
 INT32_MIN, INT32_MAX = int(np.iinfo(np.int32).min), int(np.iinfo(np.int32).max)
 CPR = BUAP["counts_per_rev"]
@@ -81,5 +82,5 @@ def test_huge_angle_wraps_into_int32(turns):
     assert not INT32_MIN <= raw <= INT32_MAX  # these really overflow the counter
     c = int(quantize([q], [cpr])[0])
     assert INT32_MIN <= c <= INT32_MAX
-    assert c == (raw - INT32_MIN) % 2 ** 32 + INT32_MIN  # two's complement of the true count
+    assert c == (raw - INT32_MIN) % 2**32 + INT32_MIN  # two's complement of the true count
     assert np.int64(c).astype(np.int32) == c  # fits an Int32MultiArray without loss

@@ -6,12 +6,13 @@ line and exit status 2."""
 import subprocess
 
 import pytest
-from helpers import EXPERIMENT, ros_env
 
 from controller_node.laws import LAWS
 from rig.base.processes import executable
 from rig.base.robots import config_dir, load_robot
 from rig.engines.experiment import CONTROLLER, PLANT, TABLES
+
+from helpers import EXPERIMENT, ros_env
 
 
 @pytest.fixture
@@ -48,8 +49,10 @@ def test_every_node_declares_exactly_its_table_with_its_descriptors(nodes):
             if p.type == "int":
                 assert (d.integer_range[0].from_value, d.integer_range[0].to_value) == (p.min, p.max)
             if p.type == "double":
-                assert (d.floating_point_range[0].from_value, d.floating_point_range[0].to_value) == \
-                    (p.min, p.max if p.max is not None else float("inf"))
+                assert (d.floating_point_range[0].from_value, d.floating_point_range[0].to_value) == (
+                    p.min,
+                    p.max if p.max is not None else float("inf"),
+                )
 
 
 def _set(node, name, value):
@@ -63,8 +66,12 @@ def test_a_refused_set_gives_its_reason_and_leaves_the_node_as_it_was(nodes):
     ctrl, plant = nodes[CONTROLLER], nodes[PLANT]
     before, regulator = ctrl.values, ctrl.regulator
     n = load_robot("buap_3dof")["n"]
-    for name, value, words in (("he1.kv_nm", [-1.0] * n, ">= 0"), ("target_deg", [0.0] * (n - 1), f"{n} values"),
-                               ("law", "pid", "known: " + ", ".join(LAWS)), ("max_speed_rad_s", 1.0, "read-only")):
+    for name, value, words in (
+        ("he1.kv_nm", [-1.0] * n, ">= 0"),
+        ("target_deg", [0.0] * (n - 1), f"{n} values"),
+        ("law", "pid", "known: " + ", ".join(LAWS)),
+        ("max_speed_rad_s", 1.0, "read-only"),
+    ):
         result = _set(ctrl, name, value)
         assert not result.successful and words in result.reason, result.reason
         assert ctrl.values == before and ctrl.regulator is regulator
@@ -80,7 +87,12 @@ def test_a_refused_set_gives_its_reason_and_leaves_the_node_as_it_was(nodes):
 @pytest.mark.timeout(60)
 def test_a_node_given_a_bad_parameter_exits_2_with_one_line(domain_id):
     env = ros_env(domain_id)
-    out = subprocess.run([executable("encoder_node"), "--ros-args", "-p", "mode:=bogus"], env=env,
-                         capture_output=True, text=True, timeout=50)
+    out = subprocess.run(
+        [executable("encoder_node"), "--ros-args", "-p", "mode:=bogus"],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=50,
+    )
     assert out.returncode == 2 and "Traceback" not in out.stderr
     assert len(out.stderr.strip().splitlines()) == 1 and "mode" in out.stderr and "bogus" in out.stderr

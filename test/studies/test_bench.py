@@ -28,8 +28,16 @@ def _records(stale_every: int):
         truth.append((t_ns(k), k, tuple(r.q[k].tolist()), effort))
         command.append((t_ns(k) + 300_000, tuple(r.tau_cmd[k].tolist())))
     arrivals = [t_ns(k) for k in range(N)]
-    rec = {"truth": truth, "command": command, "counts": arrivals, "estimate": arrivals,
-           "estimate_stamp": arrivals, "cpu_percent": {}, "rss_mb": {}, "wall_s": N * T}
+    rec = {
+        "truth": truth,
+        "command": command,
+        "counts": arrivals,
+        "estimate": arrivals,
+        "estimate_stamp": arrivals,
+        "cpu_percent": {},
+        "rss_mb": {},
+        "wall_s": N * T,
+    }
     return bench._realtime_figures(rec, exp.robot, exp.controller, T), expected_fresh, expected_stale
 
 

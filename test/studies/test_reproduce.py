@@ -6,7 +6,6 @@ import json
 import numpy as np
 import pytest
 import yaml
-from helpers import REPO, TERNEUS
 
 from controller_node.laws import LAWS
 from rig.base.robots import config_dir
@@ -16,6 +15,8 @@ from rig.engines.batch import run_experiment
 from rig.engines.experiment import load_experiment, load_plant_overrides
 from rig.studies import calibrate, reproduce
 from rig.studies.papers import PACKAGED, load_papers, papers_path
+
+from helpers import REPO, TERNEUS
 
 
 def rig(argv, capsys):
@@ -32,6 +33,7 @@ def rig(argv, capsys):
 
 # -- rig reproduce -----------------------------------------------------------------------------
 
+
 def test_sanchez_json_rows_and_psi_better_than_pd(capsys):
     code, out, err = rig(["reproduce", "--paper", "sanchez", "--runs", "2", "--json"], capsys)
     assert code == 0
@@ -40,12 +42,12 @@ def test_sanchez_json_rows_and_psi_better_than_pd(capsys):
     for r in rows:
         assert set(reproduce.ROW_KEYS) <= set(r)
         assert r["paper"] == "sanchez" and r["target_deg"] == [90.0, 60.0] and r["runs"] == 2
-        assert r["spread_pct"] > 0                      # the default influences are on
+        assert r["spread_pct"] > 0  # the default influences are on
     pd, psi = rows
     assert (pd["paper_l2_0_5_deg"], psi["paper_l2_0_5_deg"]) == (0.266, 0.213)
     improvement = 100 * (1 - psi["l2_0_5_deg"] / pd["l2_0_5_deg"])
-    assert 15 <= improvement <= 30                       # the band (paper: 21.6 %)
-    assert "reproduce:" in err                           # progress (a line per row when not a terminal)
+    assert 15 <= improvement <= 30  # the band (paper: 21.6 %)
+    assert "reproduce:" in err  # progress (a line per row when not a terminal)
 
 
 def test_terneus_one_run_orderings_and_fidelity(capsys):
@@ -90,8 +92,9 @@ def test_seeds_repeat_and_differ():
 
 
 def test_plots(tmp_path, capsys):
-    code, _, _ = rig(["reproduce", "--paper", "sanchez", "--runs", "1", "--quiet", "--json",
-                      "--plots", str(tmp_path)], capsys)
+    code, _, _ = rig(
+        ["reproduce", "--paper", "sanchez", "--runs", "1", "--quiet", "--json", "--plots", str(tmp_path)], capsys
+    )
     assert code == 0
     names = sorted(p.name for p in tmp_path.iterdir())
     assert "sanchez_2dof_pd.png" in names and "sanchez_2dof_psi.png" in names and "sanchez_90_60_l2.png" in names
@@ -106,8 +109,10 @@ def test_bad_arguments(capsys):
 
 
 def test_checks_can_fail():
-    rows = [{"paper": "sanchez", "law": "pd", "target_deg": [1.0, 1.0], "l2_0_5_deg": 10.0},
-            {"paper": "sanchez", "law": "psi", "target_deg": [1.0, 1.0], "l2_0_5_deg": 9.5}]
+    rows = [
+        {"paper": "sanchez", "law": "pd", "target_deg": [1.0, 1.0], "l2_0_5_deg": 10.0},
+        {"paper": "sanchez", "law": "psi", "target_deg": [1.0, 1.0], "l2_0_5_deg": 9.5},
+    ]
     [(ok, text)] = reproduce.checks(rows)
     assert not ok and "5.0%" in text
     rows[1]["l2_0_5_deg"] = 8.0
@@ -147,7 +152,7 @@ def test_static_rest_is_coulomb_over_kp_without_gravity_mismatch():
     exp = load_experiment("buap_135_70_110").with_controller(law="pd")
     fr = {"coulomb_nm": [0.9, 4.6, 0.3]}
     e = calibrate.static_rest_error(exp, {"friction": fr, "gravity_nm": None}, [10.0, 10.0, 10.0])
-    assert e == pytest.approx([10.0, 10.0, 10.0])          # kp = [0.09, 0.46, 0.03] N m/deg
+    assert e == pytest.approx([10.0, 10.0, 10.0])  # kp = [0.09, 0.46, 0.03] N m/deg
     heavier = calibrate.static_rest_error(exp, {"friction": fr, "gravity_nm": [5.0, 0.2]}, [10.0, 10.0, 10.0])
     assert heavier[1] > 10.0 and heavier[0] == pytest.approx(10.0)  # under-compensated gravity adds error
 
@@ -162,6 +167,7 @@ def test_calibration_residuals_at_the_stored_parameters():
 
 
 # -- papers.yaml ---------------------------------------------------------------------------------
+
 
 def test_packaged_papers_copy_is_current():
     shared = REPO.parent / "shared" / "reference" / "papers.yaml"

@@ -5,13 +5,14 @@ import json
 
 import numpy as np
 import pytest
-from helpers import EXPERIMENT, rig
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from controller_node.laws import LAWS
 from rig.base import contract
 from rig.engines.experiment import load_experiment
+
+from helpers import EXPERIMENT, rig
 
 pytestmark = pytest.mark.timeout(120)
 
@@ -59,14 +60,17 @@ def test_law_swap_shows_on_the_torque_topic_within_two_samples(graph):
     assert all(np.allclose(t, PD_RAW) for t in after[first_pd:])
 
 
-@pytest.mark.parametrize("name,value,reason_part", [
-    ("law", "bogus", "known: " + ", ".join(LAWS)),
-    ("he1.kv_nm", "[-1.0, 0.5, 0.1]", "must be >= 0"),
-    ("target_deg", "[45.0, 45.0, 400.0]", "outside"),
-    ("target_deg", "[45.0, 45.0]", "3 values"),
-    ("target_deg", "fast", "type"),
-    ("state_timeout_samples", "5", "read-only"),
-])
+@pytest.mark.parametrize(
+    "name,value,reason_part",
+    [
+        ("law", "bogus", "known: " + ", ".join(LAWS)),
+        ("he1.kv_nm", "[-1.0, 0.5, 0.1]", "must be >= 0"),
+        ("target_deg", "[45.0, 45.0, 400.0]", "outside"),
+        ("target_deg", "[45.0, 45.0]", "3 values"),
+        ("target_deg", "fast", "type"),
+        ("state_timeout_samples", "5", "read-only"),
+    ],
+)
 def test_rejected_parameter_leaves_law_and_gains_unchanged(graph, name, value, reason_part):
     graph.start_rig(plant_enabled=False)
     graph.rclpy_node()
@@ -86,8 +90,14 @@ def test_rejected_parameter_leaves_law_and_gains_unchanged(graph, name, value, r
 def test_plant_switches_between_two_running_controllers(graph):
     graph.start_rig(plant_enabled=True)
     # A second controller under another name that commands exactly zero torque.
-    zero = ["-p", "law:=pd_nocomp", "-p", "pd.kp_nm_per_deg:=[0.0, 0.0, 0.0]",
-            "-p", "pd.kv_nms_per_deg:=[0.0, 0.0, 0.0]"]
+    zero = [
+        "-p",
+        "law:=pd_nocomp",
+        "-p",
+        "pd.kp_nm_per_deg:=[0.0, 0.0, 0.0]",
+        "-p",
+        "pd.kv_nms_per_deg:=[0.0, 0.0, 0.0]",
+    ]
     graph.start_node(contract.CONTROLLER_NODE, "-r", "__node:=ctrl_b", *zero, name="ctrl_b")
     graph.rclpy_node()
     efforts = graph.collect(JointState, contract.TRUE_JOINT_STATES, lambda m: np.array(m.effort))
@@ -95,8 +105,10 @@ def test_plant_switches_between_two_running_controllers(graph):
     plant = graph.param_client(contract.PLANT_NODE)
     ok, reason = plant.set("command_topic", contract.controller_topic("torque_command", "ctrl_b"))
     assert ok, reason
-    graph.wait(lambda: len(efforts) > 20 and all(np.all(e == 0) for e in efforts[-20:]),
-               what="the plant driven by ctrl_b (zero torque)")
+    graph.wait(
+        lambda: len(efforts) > 20 and all(np.all(e == 0) for e in efforts[-20:]),
+        what="the plant driven by ctrl_b (zero torque)",
+    )
     ok, reason = plant.set("command_topic", CMD)
     assert ok, reason
     graph.wait(lambda: np.any(efforts[-1] != 0), what="the plant driven by controller_node again")

@@ -5,13 +5,14 @@ import sys
 
 import numpy as np
 import pytest
-from helpers import EXPERIMENT, Graph, fresh_domain_id
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, Int32MultiArray
 
 from rig.base import contract
 from rig.base.robots import config_dir, load_robot
+
+from helpers import EXPERIMENT, Graph, fresh_domain_id
 
 pytestmark = pytest.mark.timeout(120)
 N_SAMPLES = 300
@@ -33,8 +34,18 @@ def lockstep_run(graph, composed: bool):
     lock = ["-p", "mode:=lockstep", "-p", "observers:=1", "-p", "use_sim_time:=true"]
     args = ["-p", "enabled:=false", *lock, "-p", f"max_samples:={N_SAMPLES}"]
     if composed:
-        graph.start("composed", [sys.executable, "-m", "rig.engines.composed", "--ros-args", "--params-file",
-                                 str(config_dir() / EXPERIMENT), *args])
+        graph.start(
+            "composed",
+            [
+                sys.executable,
+                "-m",
+                "rig.engines.composed",
+                "--ros-args",
+                "--params-file",
+                str(config_dir() / EXPERIMENT),
+                *args,
+            ],
+        )
     else:
         graph.start_node(contract.PLANT_NODE, *args)
         graph.start_node(contract.ESTIMATOR_NODE, *lock)

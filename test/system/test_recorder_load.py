@@ -6,6 +6,7 @@ import subprocess
 import sys
 
 import pytest
+
 from helpers import REPO, processes_on_domain, stale_shm_cleanup
 
 pytestmark = pytest.mark.timeout(180)
@@ -15,8 +16,21 @@ LOAD = "/bench/load"
 def test_recorder_loses_nothing_under_5_khz_extra_load(tmp_path):
     out = tmp_path / "load.json"
     with stale_shm_cleanup():
-        proc = subprocess.run([sys.executable, str(REPO / "bench" / "recorder_load.py"), "--duration", "8",
-                               "--every", "2", "--json", str(out)], capture_output=True, text=True, timeout=150)
+        proc = subprocess.run(
+            [
+                sys.executable,
+                str(REPO / "bench" / "recorder_load.py"),
+                "--duration",
+                "8",
+                "--every",
+                "2",
+                "--json",
+                str(out),
+            ],
+            capture_output=True,
+            text=True,
+            timeout=150,
+        )
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
     r = json.loads(out.read_text())
     assert processes_on_domain(r["domain_id"]) == [], "the load's processes left running"

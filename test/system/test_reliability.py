@@ -9,11 +9,12 @@ import math
 import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
-from helpers import BUAP
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, Int32MultiArray
 
 from rig.base import contract
+
+from helpers import BUAP
 
 pytestmark = pytest.mark.timeout(120)
 T_S = BUAP["sample_period_s"]
@@ -49,8 +50,11 @@ class Probe:
     def _on_diag(self, msg):
         self.diag_count += 1
         for s in msg.status:
-            self.diag[s.name.split(":")[0]] = (s.level[0] if isinstance(s.level, bytes) else s.level,
-                                               s.message, {kv.key: kv.value for kv in s.values})
+            self.diag[s.name.split(":")[0]] = (
+                s.level[0] if isinstance(s.level, bytes) else s.level,
+                s.message,
+                {kv.key: kv.value for kv in s.values},
+            )
 
     def efforts(self):
         return [np.array(m.effort) for m in self.truth]
@@ -63,6 +67,7 @@ def _publisher_timer(graph, topic, msg_type, payload):
     def tick():
         for data in payload():
             pub.publish(msg_type(data=data))
+
     return pub, graph.node.create_timer(T_S, tick)
 
 
@@ -78,8 +83,14 @@ def test_plant_drops_bad_commands_and_goes_safe_when_they_stop(graph):
     # Every good command is followed by bad ones: the plant must keep applying GOOD.
     seen = len(probe.truth)
     mode["send"] = [GOOD, *BAD]
-    graph.wait(lambda: "robot_sim_node" in probe.diag and int(probe.diag["robot_sim_node"][2]["rejected"]) > 100
-               and len(probe.truth) > seen + 100, what="rejections reported on /diagnostics")
+    graph.wait(
+        lambda: (
+            "robot_sim_node" in probe.diag
+            and int(probe.diag["robot_sim_node"][2]["rejected"]) > 100
+            and len(probe.truth) > seen + 100
+        ),
+        what="rejections reported on /diagnostics",
+    )
     efforts = probe.efforts()[seen:]
     # GOOD, or zero where the publisher stalled past the timeout (a loaded machine): never
     # anything a bad command would give (NaN, the 50 N m limit of joint 2, ...).
@@ -127,6 +138,7 @@ def test_estimator_drops_malformed_counts(graph):
     def primed():  # until the estimator answers (both directions matched)
         pub.publish(Int32MultiArray(data=good[0]))
         return probe.states
+
     graph.wait(primed, what="the estimator answering")
     graph.wait(lambda: "encoder_node" in probe.diag, what="the estimator's diagnostics")
     probe.states.clear()
@@ -139,8 +151,10 @@ def test_estimator_drops_malformed_counts(graph):
         n = len(probe.states)
         graph.wait(lambda n=n: len(probe.states) > n, what=f"the estimate of good reading {i}")
     graph.wait(lambda: len(probe.states) >= len(good), what="estimates of the good counts")
-    graph.wait(lambda: "encoder_node" in probe.diag and probe.diag["encoder_node"][2]["rejected"] == str(
-        5 * len(bad)), what="the rejections on /diagnostics")
+    graph.wait(
+        lambda: "encoder_node" in probe.diag and probe.diag["encoder_node"][2]["rejected"] == str(5 * len(bad)),
+        what="the rejections on /diagnostics",
+    )
     graph.wait(lambda: "encoder_node" in probe.diag and probe.diag["encoder_node"][0] == 1, what="a warning")
     assert len(probe.states) == len(good)
     v = np.array([s.velocity for s in probe.states])
@@ -152,22 +166,27 @@ def test_controller_drops_malformed_states_and_withholds_on_stale_state(graph):
     graph.rclpy_node()
     probe = Probe(graph, truth=False, commands=True)
     good = {"position": [0.1, 0.2, 0.3], "velocity": [0.0, 0.0, 0.0]}
-    bad = [{"position": [math.nan, 0.2, 0.3], "velocity": [0.0] * 3},
-           {"position": [0.1, 0.2, 0.3], "velocity": [0.0, math.inf, 0.0]},
-           {"position": [0.1, 0.2], "velocity": [0.0] * 3},
-           {"position": [1e12, 0.2, 0.3], "velocity": [0.0] * 3}]
+    bad = [
+        {"position": [math.nan, 0.2, 0.3], "velocity": [0.0] * 3},
+        {"position": [0.1, 0.2, 0.3], "velocity": [0.0, math.inf, 0.0]},
+        {"position": [0.1, 0.2], "velocity": [0.0] * 3},
+        {"position": [1e12, 0.2, 0.3], "velocity": [0.0] * 3},
+    ]
     mode = {"send": [good]}
     pub = graph.node.create_publisher(JointState, contract.JOINT_STATES, contract.rig_qos())
 
     def tick():
         for s in mode["send"]:
             pub.publish(JointState(position=s["position"], velocity=s["velocity"]))
+
     graph.node.create_timer(T_S, tick)
     graph.wait(lambda: len(probe.commands) > 20, what="commands from good states")
     reference = probe.commands[-1]
     mode["send"] = [good, *bad]
-    graph.wait(lambda: "controller_node" in probe.diag and int(probe.diag["controller_node"][2]["rejected"]) > 100,
-               what="rejected states on /diagnostics")
+    graph.wait(
+        lambda: "controller_node" in probe.diag and int(probe.diag["controller_node"][2]["rejected"]) > 100,
+        what="rejected states on /diagnostics",
+    )
     seen = len(probe.commands)
     graph.wait(lambda: len(probe.commands) > seen + 20, what="more commands")
     assert all(c == reference for c in probe.commands), "a malformed state reached the law"
@@ -225,12 +244,20 @@ def test_second_command_publisher_is_reported_and_refused_in_strict_mode(graph):
     graph.start_node(contract.CONTROLLER_NODE)
     graph.rclpy_node("stray_laptop")
     probe = Probe(graph)
-    graph.wait(lambda: len(probe.truth) > 50 and np.any(probe.efforts()[-1] != 0),
-               what="the arm driven by its own controller in strict mode")
+    graph.wait(
+        lambda: len(probe.truth) > 50 and np.any(probe.efforts()[-1] != 0),
+        what="the arm driven by its own controller in strict mode",
+    )
     # A stray publisher (another laptop's controller) appears on the command topic.
     stray, timer = _publisher_timer(graph, CMD, Float64MultiArray, lambda: [[0.0, 40.0, 0.0]])
-    graph.wait(lambda: "robot_sim_node" in probe.diag and probe.diag["robot_sim_node"][2]["command_publishers"] == "2"
-               and probe.diag["robot_sim_node"][0] >= 1, what="the second publisher reported")
+    graph.wait(
+        lambda: (
+            "robot_sim_node" in probe.diag
+            and probe.diag["robot_sim_node"][2]["command_publishers"] == "2"
+            and probe.diag["robot_sim_node"][0] >= 1
+        ),
+        what="the second publisher reported",
+    )
     assert "/stray_laptop" in probe.diag["robot_sim_node"][2]["command_publisher_nodes"]
     graph.wait(lambda: int(probe.diag["robot_sim_node"][2]["rejected_source"]) > 0, what="refused commands")
     k = len(probe.truth)
@@ -241,16 +268,20 @@ def test_second_command_publisher_is_reported_and_refused_in_strict_mode(graph):
     ok, reason = graph.param_client(contract.PLANT_NODE).set("strict_command_source", False)
     assert ok, reason
     graph.wait(lambda: any(np.isclose(e[1], 40.0) for e in probe.efforts()[-20:]), what="the stray accepted")
-    graph.wait(lambda: probe.diag["robot_sim_node"][0] == 1 and "accepted" in probe.diag["robot_sim_node"][1],
-               what="the second publisher reported as a warning")
+    graph.wait(
+        lambda: probe.diag["robot_sim_node"][0] == 1 and "accepted" in probe.diag["robot_sim_node"][1],
+        what="the second publisher reported as a warning",
+    )
     # The stray leaves: strict again, its own controller drives the arm again.
     ok, reason = graph.param_client(contract.PLANT_NODE).set("strict_command_source", True)
     assert ok, reason
     timer.cancel()
     graph.node.destroy_publisher(stray)
     graph.wait(lambda: probe.diag["robot_sim_node"][2]["command_publishers"] == "1", what="the stray gone")
-    graph.wait(lambda: all(np.any(e != 0) and not np.isclose(e[1], 40.0) for e in probe.efforts()[-20:]),
-               what="the arm driven by its own controller again")
+    graph.wait(
+        lambda: all(np.any(e != 0) and not np.isclose(e[1], 40.0) for e in probe.efforts()[-20:]),
+        what="the arm driven by its own controller again",
+    )
 
 
 def test_strict_mode_refuses_a_stray_that_takes_the_dead_controllers_name(graph):
@@ -264,8 +295,10 @@ def test_strict_mode_refuses_a_stray_that_takes_the_dead_controllers_name(graph)
     graph.rclpy_node()
     probe = Probe(graph)
     graph.wait(lambda: len(probe.truth) > 50 and np.any(probe.efforts()[-1] != 0), what="the arm driven")
-    graph.wait(lambda: probe.diag.get("robot_sim_node", (0, "", {}))[2].get("strict_pinned_gid"),
-               what="the controller's writer pinned")
+    graph.wait(
+        lambda: probe.diag.get("robot_sim_node", (0, "", {}))[2].get("strict_pinned_gid"),
+        what="the controller's writer pinned",
+    )
     pinned = probe.diag["robot_sim_node"][2]["strict_pinned_gid"]
     graph.kill(next(c for c in graph.children if c.name == contract.CONTROLLER_NODE))
     impostor = rclpy.create_node(contract.CONTROLLER_NODE)  # the dead controller's name

@@ -8,12 +8,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import kill, popen, processes_on_domain, rig, rig_command
 from sensor_msgs.msg import JointState
 
 from rig.analysis import analyze
 from rig.base import contract
 from rig.base.processes import AUTO_DOMAIN_RANGE
+
+from helpers import kill, popen, processes_on_domain, rig, rig_command
 
 pytestmark = pytest.mark.timeout(180)
 
@@ -26,13 +27,28 @@ def rig_env():
 
 def test_killed_controller_ends_rig_run_non_zero_naming_it_and_keeps_the_bag(graph, tmp_path):
     bag = tmp_path / "bag"
-    run = popen(rig_command("run", "--duration", "60", "--bag", str(bag), "--domain-id", str(graph.domain_id),
-                            "--log-dir", str(tmp_path / "logs")), rig_env())
+    run = popen(
+        rig_command(
+            "run",
+            "--duration",
+            "60",
+            "--bag",
+            str(bag),
+            "--domain-id",
+            str(graph.domain_id),
+            "--log-dir",
+            str(tmp_path / "logs"),
+        ),
+        rig_env(),
+    )
     try:
         graph.rclpy_node()
         efforts = graph.collect(JointState, contract.TRUE_JOINT_STATES, lambda m: np.array(m.effort))
-        graph.wait(lambda: run.poll() is not None or sum(np.any(e != 0) for e in efforts[-400:]) > 200,
-                   timeout_s=60, what="the run under way")
+        graph.wait(
+            lambda: run.poll() is not None or sum(np.any(e != 0) for e in efforts[-400:]) > 200,
+            timeout_s=60,
+            what="the run under way",
+        )
         assert run.poll() is None, run.communicate()
         pids = processes_on_domain(graph.domain_id, contract.CONTROLLER_NODE)
         assert len(pids) == 1, pids
@@ -51,9 +67,23 @@ def test_killed_controller_ends_rig_run_non_zero_naming_it_and_keeps_the_bag(gra
 
 def test_two_concurrent_rig_runs_pick_their_own_domains_and_do_not_cross_talk(tmp_path):
     targets = ([45.0, 45.0, 90.0], [-30.0, 20.0, 45.0])
-    runs = [popen(rig_command("run", "--json", "--no-record", "--duration", "5", "--target", *map(str, t),
-                              "--log-dir", str(tmp_path / f"logs{i}")), rig_env())
-            for i, t in enumerate(targets)]
+    runs = [
+        popen(
+            rig_command(
+                "run",
+                "--json",
+                "--no-record",
+                "--duration",
+                "5",
+                "--target",
+                *map(str, t),
+                "--log-dir",
+                str(tmp_path / f"logs{i}"),
+            ),
+            rig_env(),
+        )
+        for i, t in enumerate(targets)
+    ]
     results = []
     try:
         for r in runs:
@@ -74,8 +104,21 @@ def test_two_concurrent_rig_runs_pick_their_own_domains_and_do_not_cross_talk(tm
 def test_calibrated_lockstep_run_removes_its_robot_file(domain_id, tmp_path):
     """The calibrated copy of the robot file lives only as long as the run (ROS processes: under the flock)."""
     before = set(Path(tempfile.gettempdir()).glob("rig_calibration_*"))
-    out = rig("run", "--json", "--duration", "0.25", "--no-record", "--mode", "lockstep", "--calibration", "auto",
-              "--domain-id", str(domain_id), "--log-dir", str(tmp_path / "logs"))
+    out = rig(
+        "run",
+        "--json",
+        "--duration",
+        "0.25",
+        "--no-record",
+        "--mode",
+        "lockstep",
+        "--calibration",
+        "auto",
+        "--domain-id",
+        str(domain_id),
+        "--log-dir",
+        str(tmp_path / "logs"),
+    )
     assert out.returncode == 0, out.stderr[-2000:]
     overrides = json.loads((tmp_path / "logs" / "overrides.yaml").read_text())
     robot_file = Path(overrides[contract.PLANT_NODE]["ros__parameters"]["robot"])

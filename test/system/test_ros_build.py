@@ -8,10 +8,11 @@ import sys
 from pathlib import Path
 
 import pytest
-from helpers import REPO, ros_env
 
 from rig.base import contract
 from rig.base.processes import Child, stop
+
+from helpers import REPO, ros_env
 
 NODES = (contract.PLANT_NODE, contract.ESTIMATOR_NODE, contract.CONTROLLER_NODE)
 pytestmark = pytest.mark.timeout(180)
@@ -24,9 +25,22 @@ def colcon_install(tmp_path_factory):
         colcon = shutil.which("colcon")
     assert colcon, "colcon is part of the test environment (requirements.txt)"
     work = tmp_path_factory.mktemp("colcon")
-    out = subprocess.run([str(colcon), "build", "--base-paths", str(REPO), "--build-base", str(work / "build"),
-                          "--install-base", str(work / "install")],
-                         cwd=work, capture_output=True, text=True, timeout=170)
+    out = subprocess.run(
+        [
+            str(colcon),
+            "build",
+            "--base-paths",
+            str(REPO),
+            "--build-base",
+            str(work / "build"),
+            "--install-base",
+            str(work / "install"),
+        ],
+        cwd=work,
+        capture_output=True,
+        text=True,
+        timeout=170,
+    )
     assert out.returncode == 0, out.stdout[-2000:] + out.stderr[-2000:]
     return work / "install"
 
@@ -46,12 +60,17 @@ def test_executable_resolved_through_the_ament_index_starts_the_node(colcon_inst
     env = dict(os.environ, AMENT_PREFIX_PATH=str(colcon_install / "dd_rig"))
     lookup = subprocess.run(
         [sys.executable, "-c", "from ament_index_python.packages import get_package_prefix as g; print(g('dd_rig'))"],
-        env=env, capture_output=True, text=True, check=True)
+        env=env,
+        capture_output=True,
+        text=True,
+        check=True,
+    )
     exe = Path(lookup.stdout.strip()) / "lib" / "dd_rig" / node  # what `ros2 run dd_rig <node>` executes
     assert exe.exists()
     run_env = ros_env(graph.domain_id, env)
-    popen = subprocess.Popen([str(exe)], env=run_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                             start_new_session=True)
+    popen = subprocess.Popen(
+        [str(exe)], env=run_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, start_new_session=True
+    )
     child = Child(node, popen)
     graph.children.append(child)
     graph.rclpy_node()

@@ -6,11 +6,12 @@ import json
 
 import numpy as np
 import pytest
-from helpers import rig
 
 from rig.bags import open_bag
 from rig.base import contract
 from rig.base.robots import load_robot
+
+from helpers import rig
 
 pytestmark = pytest.mark.timeout(200)
 DURATION_S = "1.5"
@@ -20,8 +21,18 @@ CONTROL_PLANE = ("/parameter_events", "/rosout")
 
 
 def rig_run(*args, domain_id, bag):
-    out = rig("run", "--json", "--duration", DURATION_S, "--domain-id", str(domain_id), "--bag", str(bag), *args,
-              timeout_s=150)
+    out = rig(
+        "run",
+        "--json",
+        "--duration",
+        DURATION_S,
+        "--domain-id",
+        str(domain_id),
+        "--bag",
+        str(bag),
+        *args,
+        timeout_s=150,
+    )
     assert out.returncode == 0, out.stderr[-2000:]
     print(out.stderr)
     return json.loads(out.stdout)
@@ -65,8 +76,14 @@ def test_lockstep_graph_and_batch_engine_record_the_same_bag(domain_id, tmp_path
         assert not differ, f"{topic}: {len(differ)} payloads differ, first at message {differ[0]}"
     # In lockstep the publishers send exactly one message per sample k = 0..N on each topic
     # (nothing flows before the drives are enabled): the bag holds every one of them.
-    for topic in (contract.ENCODER_COUNTS, contract.JOINT_STATES, contract.TRUE_JOINT_STATES,
-                  contract.DEFAULT_COMMAND_TOPIC, contract.controller_topic("torque_raw"), contract.CLOCK):
+    for topic in (
+        contract.ENCODER_COUNTS,
+        contract.JOINT_STATES,
+        contract.TRUE_JOINT_STATES,
+        contract.DEFAULT_COMMAND_TOPIC,
+        contract.controller_topic("torque_raw"),
+        contract.CLOCK,
+    ):
         assert len(lock_bag[topic]) == N + 1, (topic, {t: len(v) for t, v in lock_bag.items()})
 
 
@@ -77,12 +94,17 @@ def test_realtime_run_is_recorded_in_a_bag_rosbags_opens(domain_id, tmp_path):
     assert summary["samples"] == 600
     with AnyReader([tmp_path / "rt"]) as reader:
         topics = {c.topic: c.msgcount for c in reader.connections}
-        for conn, _t, raw in reader.messages(connections=[c for c in reader.connections
-                                                          if c.topic == contract.TRUE_JOINT_STATES]):
+        for conn, _t, raw in reader.messages(
+            connections=[c for c in reader.connections if c.topic == contract.TRUE_JOINT_STATES]
+        ):
             msg = reader.deserialize(raw, conn.msgtype)
             assert len(msg.position) == 3
-    for topic in (contract.ENCODER_COUNTS, contract.JOINT_STATES, contract.TRUE_JOINT_STATES,
-                  contract.DEFAULT_COMMAND_TOPIC):
+    for topic in (
+        contract.ENCODER_COUNTS,
+        contract.JOINT_STATES,
+        contract.TRUE_JOINT_STATES,
+        contract.DEFAULT_COMMAND_TOPIC,
+    ):
         assert topics.get(topic, 0) >= 600, (topic, topics)
     assert summary["analysis"]["l2_deg"] > 0
     assert summary["analysis"]["topics"][contract.TRUE_JOINT_STATES] >= 600
@@ -96,8 +118,12 @@ def test_graph_runner_equals_batch_with_influences_and_calibration():
     from rig.engines.experiment import load_plant_overrides
 
     calib = load_plant_overrides(config_dir() / "calibration" / "buap_3dof.yaml")
-    kw = dict(duration_s=0.75, seed=7, plant_overrides=calib,
-              influences={"q0_dither_counts": 1.0, "friction_variation": 0.02, "torque_noise_frac": 0.002})
+    kw = dict(
+        duration_s=0.75,
+        seed=7,
+        plant_overrides=calib,
+        influences={"q0_dither_counts": 1.0, "friction_variation": 0.02, "torque_noise_frac": 0.002},
+    )
     g = lockstep.run_experiment("buap_45_45_90", law="he2", **kw)
     b = batch.run_experiment("buap_45_45_90", law="he2", **kw)
     for name in ("q", "qd", "counts", "q_est", "qd_est", "tau_cmd", "tau_raw", "tau_applied", "q_final"):
@@ -112,8 +138,19 @@ def test_rig_run_with_the_calibration_runs_the_calibrated_plant(domain_id, tmp_p
     from rig.engines.experiment import load_plant_overrides
 
     calib = config_dir() / "calibration" / "buap_3dof.yaml"
-    out = rig("run", "--json", "--duration", "0.5", "--no-record", "--mode", "lockstep", "--calibration", "auto",
-              "--domain-id", str(domain_id))
+    out = rig(
+        "run",
+        "--json",
+        "--duration",
+        "0.5",
+        "--no-record",
+        "--mode",
+        "lockstep",
+        "--calibration",
+        "auto",
+        "--domain-id",
+        str(domain_id),
+    )
     assert out.returncode == 0, out.stderr[-2000:]
     summary = json.loads(out.stdout)
     assert summary["calibration"] == str(calib)

@@ -18,7 +18,7 @@ LIMITS = np.asarray(ROBOT["torque_limit_nm"], dtype=float)
 
 
 def test_raw_limit_fraction_counts_a_command_at_or_beyond_the_limit_without_tolerance():
-    just_under = LIMITS * (1.0 - 1e-12)   # inside saturation_fraction's tolerance, not at the limit
+    just_under = LIMITS * (1.0 - 1e-12)  # inside saturation_fraction's tolerance, not at the limit
     tau = np.vstack([LIMITS, -2.0 * LIMITS, just_under, 0.5 * LIMITS, np.full(3, np.nan)])
     oracle = np.array([[abs(v) >= lim for v, lim in zip(row, LIMITS)] for row in tau]).mean(axis=0)
     np.testing.assert_array_equal(metrics.raw_limit_fraction(tau, LIMITS), oracle)
@@ -37,12 +37,11 @@ def test_relative_and_improvement_percentages():
 
 @pytest.fixture(scope="module")
 def result():
-    return run_experiment("buap_45_45_90", law="pd", duration_s=0.5, seed=1,
-                          influences={"torque_noise_frac": 0.002})
+    return run_experiment("buap_45_45_90", law="pd", duration_s=0.5, seed=1, influences={"torque_noise_frac": 0.002})
 
 
 def test_the_batch_summary_and_the_sweep_row_take_their_torque_indices_from_metrics(result):
-    peak = np.abs(result.tau_applied).max(axis=0)          # oracle: every sample is finite here
+    peak = np.abs(result.tau_applied).max(axis=0)  # oracle: every sample is finite here
     sat = (np.abs(result.tau_raw) >= LIMITS[None, :]).mean(axis=0)
     assert result.summary()["peak_tau_nm"] == [float(v) for v in peak]
     row = measure(result, ROBOT)

@@ -25,7 +25,7 @@ def test_the_estimator_reads_a_count_as_the_quantiser_writes_it():
     est = BackwardDifference(CPR, ROBOT["sample_period_s"])
     np.testing.assert_array_equal(est.rad_per_count, rad_per_count(CPR))
     k = np.array([1, 7, -3], dtype=np.int64)
-    q_mid = (k + 0.5) * rad_per_count(CPR)                # the middle of count k
+    q_mid = (k + 0.5) * rad_per_count(CPR)  # the middle of count k
     np.testing.assert_array_equal(quantize(q_mid, CPR), k)
 
 

@@ -20,7 +20,7 @@ def test_the_plants_default_gravity_is_the_robots_nominal_one(name):
     assert list(build_model(robot).gravity_nm) == robot["nominal_gravity_nm"]
     assert true_gravity_nm(robot) == robot["nominal_gravity_nm"]
     other = [2.0 * v + 1.0 for v in robot["nominal_gravity_nm"]]
-    assert list(build_model(robot, other).gravity_nm) == other      # a gravity mismatch
+    assert list(build_model(robot, other).gravity_nm) == other  # a gravity mismatch
 
 
 def _sanchez_oracle(physical: dict) -> float:

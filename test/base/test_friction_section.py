@@ -21,7 +21,7 @@ def _bad_friction():
     return [
         ("coulomb_nm", [1.0] * (n - 1), "friction.coulomb_nm"),
         ("viscous_nms_per_rad", [-1.0] * n, "friction.viscous_nms_per_rad"),
-        ("static_nm", [0.0] * n, "friction.static_nm"),          # below the calibrated Coulomb friction
+        ("static_nm", [0.0] * n, "friction.static_nm"),  # below the calibrated Coulomb friction
         ("stribeck_velocity_rad_per_s", [0.0] * n, "friction.stribeck_velocity_rad_per_s"),
     ]
 

@@ -8,16 +8,22 @@ from pathlib import Path
 from rig.base import contract
 from rig.base.robots import ROBOTS, load_robot
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def _published_constants(node_file: Path) -> set:
     """The ``contract.X`` names passed as the topic of ``create_publisher(type, topic, ...)`` in a node."""
     out = set()
     for call in ast.walk(ast.parse(node_file.read_text())):
-        if (isinstance(call, ast.Call) and isinstance(call.func, ast.Attribute) and call.func.attr == "create_publisher"
-                and len(call.args) >= 2 and isinstance(call.args[1], ast.Attribute)
-                and isinstance(call.args[1].value, ast.Name) and call.args[1].value.id == "contract"):
+        if (
+            isinstance(call, ast.Call)
+            and isinstance(call.func, ast.Attribute)
+            and call.func.attr == "create_publisher"
+            and len(call.args) >= 2
+            and isinstance(call.args[1], ast.Attribute)
+            and isinstance(call.args[1].value, ast.Name)
+            and call.args[1].value.id == "contract"
+        ):
             out.add(call.args[1].attr)
     return out
 
