@@ -38,6 +38,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rig.bags.qos import qos_from_profile
 from rig.bags.recording import RECEIVED_KEY, RecorderSettings, default_topics, is_controller_topic, is_latched_topic
 from rig.bags.writer import BagWriter, check_new_bag_dir
+from rig.base import contract
 from rig.base.errors import BagError
 from rig.runtime.messages import message_class
 from rig.runtime.ros_main import run_nodes
@@ -45,8 +46,12 @@ from rig.runtime.ros_main import run_nodes
 __all__ = ["NODE_NAME", "Recorder", "adapted_qos", "main", "record"]
 
 NODE_NAME = "rig_recorder"
-#: Depth of the recorder's subscription queues (it must not drop a burst).
-RECORD_DEPTH = 1000
+#: Depth of the recorder's subscription queues. A reliable reader that keeps the last N drops,
+#: already acknowledged, what it has not handed to its callback once it lags N samples behind:
+#: DDS never resends those. In lockstep the graph does not wait for the recorder, which lagged
+#: more than 1,000 samples behind a 1,700-sample run on a loaded machine (a bag missing up to
+#: 500 messages a topic). At twice the lockstep writers' history it is never what runs out first.
+RECORD_DEPTH = 2 * contract.LOCKSTEP_QOS_DEPTH
 _KNOWN_RELIABILITY = (ReliabilityPolicy.RELIABLE, ReliabilityPolicy.BEST_EFFORT)
 _KNOWN_DURABILITY = (DurabilityPolicy.VOLATILE, DurabilityPolicy.TRANSIENT_LOCAL)
 
