@@ -259,37 +259,44 @@ def run_experiment(
     draws = draw_influences(int(seed), robot["counts_per_rev"], robot["torque_limit_nm"], **infl.as_dict())
     plant = _plant(exp, plant_overrides or {}, draws, steps)
     N = round(duration_s / robot["sample_period_s"])
-    logs, final, wall = _closed_loop(
-        plant,
-        BackwardDifference(robot["counts_per_rev"], robot["sample_period_s"]),
-        regulator(exp.controller, robot),
-        draws,
-        N,
-    )
-    q0 = np.zeros(robot["n"]) if draws.q0_rad is None else draws.q0_rad
-    return Result(
-        config=exp.path,
-        robot=robot["name"],
-        joint_names=list(robot["joint_names"]),
-        law=exp.controller["law"],
-        target_deg=np.asarray(exp.controller["target_deg"], dtype=float),
-        gains={k: list(v) for k, v in gains_of(exp.controller).items()},
-        period_s=plant.dt_s,
-        duration_s=N * plant.dt_s,
-        substeps=steps,
-        seed=int(seed),
-        influences=infl.as_dict(),
-        plant={
-            "friction": {k: [float(x) for x in v] for k, v in asdict(plant.friction).items()},
-            "gravity_nm": [float(v) for v in plant.model.gravity_nm],
-            "friction_factors": [float(v) for v in draws.friction_factors],
-            "q0_rad": [float(v) for v in q0],
-        },
-        t=np.arange(N) * plant.dt_s,
-        wall_s=wall,
-        **logs,
-        **final,
-    )
+    estimator = BackwardDifference(robot["counts_per_rev"], robot["sample_period_s"])  # as encoder_node
+    logs, final, wall = _closed_loop(plant, estimator, regulator(exp.controller, robot), draws, N)
+    header = run_header(exp, N, steps, seed, infl)
+    return Result(**header, plant=_plant_record(plant, draws), wall_s=wall, **logs, **final)
+
+
+def _plant_record(plant: Plant, draws) -> dict:
+    """What the plant of a run was: friction, true gravity, the drawn friction factors and q0 [rad]."""
+    q0 = np.zeros(plant.q.shape[0]) if draws.q0_rad is None else draws.q0_rad
+    return {
+        "friction": {k: [float(x) for x in v] for k, v in asdict(plant.friction).items()},
+        "gravity_nm": [float(v) for v in plant.model.gravity_nm],
+        "friction_factors": [float(v) for v in draws.friction_factors],
+        "q0_rad": [float(v) for v in q0],
+    }
+
+
+def run_header(exp, n_samples: int, substeps: int, seed: int, influences: Influences) -> dict:
+    """The fields of a :class:`Result` that say what was run, the same for every engine.
+
+    ``exp`` is the prepared experiment (:func:`rig.engines.experiment.prepare`), ``n_samples``
+    the run's N; ``t`` [s] is k·T for k = 0 … N − 1.
+    """
+    robot, period_s = exp.robot, exp.robot["sample_period_s"]
+    return {
+        "config": exp.path,
+        "robot": robot["name"],
+        "joint_names": list(robot["joint_names"]),
+        "law": exp.controller["law"],
+        "target_deg": np.asarray(exp.controller["target_deg"], dtype=float),
+        "gains": {k: list(v) for k, v in gains_of(exp.controller).items()},
+        "period_s": period_s,
+        "duration_s": n_samples * period_s,
+        "substeps": substeps,
+        "seed": int(seed),
+        "influences": influences.as_dict(),
+        "t": np.arange(n_samples) * period_s,
+    }
 
 
 def _closed_loop(plant: Plant, estimator: BackwardDifference, reg, draws, n_samples: int):

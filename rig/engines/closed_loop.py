@@ -93,93 +93,21 @@ def run_loop(
     flags = np.zeros((FLAG_ROWS, n), dtype=np.bool_)
     A = np.empty((n, n + 1))
     free = np.empty(n, dtype=np.int64)
-    _samples(
-        kind,
-        c,
-        fr,
-        drive_limit,
-        dt,
-        substeps,
-        cpr,
-        rad_per_count,
-        law,
-        lam,
-        K,
-        target,
-        ctl_limit,
-        gkind,
-        gcoef,
-        noise,
-        n_samples,
-        q_log,
-        qd_log,
-        counts_log,
-        q_est_log,
-        qd_est_log,
-        tau_log,
-        raw_log,
-        applied_log,
-        q,
-        qd,
-        last,
-        unwrapped,
-        counts,
-        q_est,
-        v_est,
-        tau,
-        raw,
-        cmd,
-        applied,
-        work,
-        flags,
-        A,
-        free,
-    )
+    # The kernel's argument list, packed as in its signature.
+    # fmt: off
+    _samples(kind, c, fr, drive_limit, dt, substeps, cpr, rad_per_count, law, lam, K, target, ctl_limit,
+             gkind, gcoef, noise, n_samples, q_log, qd_log, counts_log, q_est_log, qd_est_log, tau_log,
+             raw_log, applied_log, q, qd, last, unwrapped, counts, q_est, v_est, tau, raw, cmd, applied,
+             work, flags, A, free)
+    # fmt: on
 
 
+# fmt: off
 @jit_noalloc
-def _samples(
-    kind,
-    c,
-    fr,
-    drive_limit,
-    dt,
-    substeps,
-    cpr,
-    rad_per_count,
-    law,
-    lam,
-    K,
-    target,
-    ctl_limit,
-    gkind,
-    gcoef,
-    noise,
-    n_samples,
-    q_log,
-    qd_log,
-    counts_log,
-    q_est_log,
-    qd_est_log,
-    tau_log,
-    raw_log,
-    applied_log,
-    q,
-    qd,
-    last,
-    unwrapped,
-    counts,
-    q_est,
-    v_est,
-    tau,
-    raw,
-    cmd,
-    applied,
-    work,
-    flags,
-    A,
-    free,
-):
+def _samples(kind, c, fr, drive_limit, dt, substeps, cpr, rad_per_count, law, lam, K, target, ctl_limit,
+             gkind, gcoef, noise, n_samples, q_log, qd_log, counts_log, q_est_log, qd_est_log, tau_log,
+             raw_log, applied_log, q, qd, last, unwrapped, counts, q_est, v_est, tau, raw, cmd, applied,
+             work, flags, A, free):
     """:func:`run_loop`'s samples on its preallocated state and scratch (no NRT inside the loop)."""
     n = q.shape[0]
     noisy = noise.shape[0] > 0
@@ -203,3 +131,4 @@ def _samples(
         _plant_step(kind, c, fr, dt, substeps, q, qd, applied, work, flags, A, free)
         for i in range(n):
             applied_log[k, i] = applied[i]
+# fmt: on

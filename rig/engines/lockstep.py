@@ -21,7 +21,7 @@ from rig.bags import open_bag
 from rig.base import contract
 from rig.base.processes import pick_domain_id
 from rig.engines import calibration
-from rig.engines.batch import Influences, Result
+from rig.engines.batch import Influences, Result, run_header
 from rig.engines.experiment import prepare
 from rig.engines.graph import GraphPlan, run_graph
 
@@ -47,33 +47,20 @@ def run_experiment(
     """
     exp = prepare(config, law, target_deg)
     infl = Influences.of(influences)
-    robot = exp.robot
-    n, T = robot["n"], robot["sample_period_s"]
-    N = round(duration_s / T)
+    N = round(duration_s / exp.robot["sample_period_s"])
     overrides = plant_overrides or {}
     gravity_nm = overrides.get("gravity_nm") if overrides.get("gravity_nm") is not None else exp.plant["gravity_nm"]
     steps = int(exp.plant["substeps"] if substeps is None else substeps)
-    values = dict(exp.controller)
-
     with tempfile.TemporaryDirectory(prefix="rig_lockstep_") as tmp:
         tmp = Path(tmp)
-        extra = calibration.node_parameters(robot, overrides, gravity_nm, tmp)
-        extra[contract.PLANT_NODE].update(
-            {
-                "substeps": steps,
-                "friction_scale": float(exp.plant["friction_scale"]),
-                "seed": int(seed),
-                **{k: float(v) for k, v in infl.as_dict().items()},
-            }
-        )
-        extra[contract.CONTROLLER_NODE].update(values)
+        extra = _node_parameters(exp, overrides, gravity_nm, steps, seed, infl, tmp)
         cfg = tmp / "experiment.yaml"
         cfg.write_text(yaml.safe_dump({"/**": {"ros__parameters": {"robot": extra[contract.PLANT_NODE]["robot"]}}}))
         bag_dir = Path(keep_bag) if keep_bag else tmp / "bag"
         plan = GraphPlan(
             cfg_path=cfg,
-            robot=robot,
-            controller=values,
+            robot=exp.robot,
+            controller=dict(exp.controller),
             n_samples=N,
             mode="lockstep",
             domain_id=pick_domain_id() if domain_id is None else domain_id,
@@ -87,22 +74,10 @@ def run_experiment(
         wall = time.perf_counter() - t0
         if summary.get("error"):
             raise RuntimeError(f"lockstep graph run failed: {summary['error']}")
-        rows = _read_bag(open_bag(bag_dir), N, n)
-
+        rows = _read_bag(open_bag(bag_dir), N, exp.robot["n"])
     return Result(
-        config=exp.path,
-        robot=robot["name"],
-        joint_names=list(robot["joint_names"]),
-        law=values["law"],
-        target_deg=np.asarray(values["target_deg"], dtype=float),
-        gains=_gains(values),
-        period_s=T,
-        duration_s=N * T,
-        substeps=steps,
-        seed=int(seed),
-        influences=infl.as_dict(),
+        **run_header(exp, N, steps, seed, infl),
         plant={"gravity_nm": None if gravity_nm is None else [float(v) for v in gravity_nm]},
-        t=np.arange(N) * T,
         wall_s=wall,
         extra={"engine": "lockstep-graph", "composed": composed},
         q_final=rows.pop("q_final"),
@@ -111,11 +86,21 @@ def run_experiment(
     )
 
 
-def _gains(values):
-    # Imported here: controller_node loads the numba kernel, which `rig --help` must not.
-    from controller_node.parameters import gains_of
-
-    return {k: list(v) for k, v in gains_of(values).items()}
+def _node_parameters(exp, overrides: dict, gravity_nm, substeps: int, seed: int, infl, folder: Path) -> dict:
+    """{node: parameters} of the run beside the experiment file's: the calibration's (its robot
+    file written into ``folder``), the plant's substeps, friction scale, seed and influences, and
+    the controller's settings."""
+    extra = calibration.node_parameters(exp.robot, overrides, gravity_nm, folder)
+    extra[contract.PLANT_NODE].update(
+        {
+            "substeps": substeps,
+            "friction_scale": float(exp.plant["friction_scale"]),
+            "seed": int(seed),
+            **{k: float(v) for k, v in infl.as_dict().items()},
+        }
+    )
+    extra[contract.CONTROLLER_NODE].update(dict(exp.controller))
+    return extra
 
 
 def _read_bag(bag, N: int, n: int) -> dict:
