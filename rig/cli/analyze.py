@@ -73,7 +73,8 @@ def _common(p) -> None:
         choices=metrics.RULES,
         default=metrics.RIEMANN,
         help="the mean over a window: riemann (default: the sample mean over t0 ≤ t_k < t1, as every "
-        "summary computes it) or trapezoid (the integral of the interpolated samples)",
+        "summary computes it) or trapezoid (the integral of the interpolated samples; the default "
+        "until 2026-12-15, about 0.2 %% below riemann's L² on a step run)",
     )
 
 
