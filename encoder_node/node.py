@@ -11,15 +11,14 @@ the last accepted one exceeds ``max_speed_rad_s`` × T (× the samples since, wr
 is dropped and counted; the estimator never sees it. Counts on /diagnostics (~1 Hz).
 """
 
-import math
 import sys
 
-import numpy as np
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Int32MultiArray
 
 from rig.base import cdr, contract
+from rig.base.counter import rad_per_count
 from rig.base.guard import Rejections, check_counts
 from rig.base.timing import PeriodMeter
 from rig.runtime.parameters import declare, run_mode
@@ -41,11 +40,7 @@ class EncoderNode(Node):
         self.out = HoldUntilMatched(self, self.pub, 1 + observers) if self.lockstep else self.pub
         self.k = 0
         speed = values["max_speed_rad_s"]
-        self.max_jump = (
-            np.asarray(robot["counts_per_rev"], dtype=float) * speed * robot["sample_period_s"] / (2 * math.pi)
-            if speed > 0
-            else None
-        )
+        self.max_jump = speed * robot["sample_period_s"] / rad_per_count(robot["counts_per_rev"]) if speed > 0 else None
         self.previous, self.missed = None, 0
         self.rejections = Rejections()
         # Realtime: the period error of the counts callback, measured in the node (rig/base/timing.py).

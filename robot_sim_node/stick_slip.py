@@ -305,21 +305,30 @@ def plant_step(kind, c, fr, limit, dt, substeps, q, qd, tau_cmd, tau_applied):
         Receives the clamped torque [N·m].
     """
     n = q.shape[0]
-    saturate(tau_cmd, limit, tau_applied)
-    _plant_step(
+    plant_step_into(
         kind,
         c,
         fr,
+        limit,
         dt,
         substeps,
         q,
         qd,
+        tau_cmd,
         tau_applied,
         np.empty((ROWS, n)),
         np.zeros((FLAG_ROWS, n), dtype=np.bool_),
         np.empty((n, n + 1)),
         np.empty(n, dtype=np.int64),
     )
+
+
+@jit_noalloc
+def plant_step_into(kind, c, fr, limit, dt, substeps, q, qd, tau_cmd, tau_applied, work, flags, A, free):
+    """:func:`plant_step` on caller-owned scratch (the batch engine's loop preallocates it once):
+    ``work`` (ROWS, n), ``flags`` (FLAG_ROWS, n) bool, ``A`` (n, n + 1), ``free`` (n,) int64."""
+    saturate(tau_cmd, limit, tau_applied)
+    _plant_step(kind, c, fr, dt, substeps, q, qd, tau_applied, work, flags, A, free)
 
 
 @jit_noalloc

@@ -19,9 +19,8 @@ import numpy as np
 from controller_node.laws import regulate
 from encoder_node.estimator import estimate
 from rig.base.jit import jit, jit_noalloc
-from rig.base.saturation import saturate
 from robot_sim_node.encoder import quantize_into
-from robot_sim_node.stick_slip import FLAG_ROWS, ROWS, _plant_step
+from robot_sim_node.stick_slip import FLAG_ROWS, ROWS, plant_step_into
 
 
 @jit
@@ -127,8 +126,7 @@ def _samples(kind, c, fr, drive_limit, dt, substeps, cpr, rad_per_count, law, la
             q_log[k, i] = q[i]
             qd_log[k, i] = qd[i]
             cmd[i] = tau[i] + noise[k, i] if noisy else tau[i]
-        saturate(cmd, drive_limit, applied)
-        _plant_step(kind, c, fr, dt, substeps, q, qd, applied, work, flags, A, free)
+        plant_step_into(kind, c, fr, drive_limit, dt, substeps, q, qd, cmd, applied, work, flags, A, free)
         for i in range(n):
             applied_log[k, i] = applied[i]
 # fmt: on
