@@ -29,3 +29,6 @@ controller_node:
 robot_sim_node:
   ros__parameters:
     substeps: 5
+    # The calibrated plant's true gravity [a, b] (config/calibration/buap_3dof.yaml, `rig calibrate`);
+    # the controller keeps compensating the printed [1.02, 0.20]. --calibration none: the printed one.
+    gravity_nm: [19.592, 1.4974]

@@ -2,7 +2,9 @@
 # friction: the robot file's friction section to use; gravity_nm: the plant's TRUE gravity
 # coefficients [a, b] of g2 = a sin q2 + b sin(q2+q3), g3 = b sin(q2+q3) (robot_sim_node's
 # gravity_nm parameter; null = the printed one). The controller keeps compensating the
-# printed [1.02, 0.20]. `rig reproduce` uses this file unless --calibration none.
+# printed [1.02, 0.20]. The robot file's friction and the experiment files' gravity_nm hold these
+# values (the calibrated rig is the default); uncalibrated: the MODEL plant (docs/model.md §1.8)
+# that --calibration none runs (gravity_nm null: the printed one).
 robot: buap_3dof
 reading: gravity
 friction:
@@ -60,6 +62,13 @@ fit:
     steady_error_deg: [0.8364950766974175, 12.519931620094123, 28.770617711972523]
     l2_0_5_deg: 38.47438822101685
     l2_4_5_deg: 31.38786265818272
+uncalibrated:
+  friction:
+    viscous_nms_per_rad: [6.84, 15.53, 0.81]
+    coulomb_nm: [0.244, 11.54, 1.369]
+    static_nm: [0.244, 11.54, 1.369]
+    stribeck_velocity_rad_per_s: [0.01, 0.01, 0.01]
+  gravity_nm: null
 alternatives:
   friction:
     parameters: {coulomb_base_nm: 0.25132, coulomb_shoulder_nm: 12.03, coulomb_elbow_nm: 1.3985}

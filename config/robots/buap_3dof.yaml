@@ -24,8 +24,13 @@ physical:                        # ASSUMED nominal set (docs/model.md §1.7, "No
   I1_kgm2: 0.15
   I2_kgm2: [1.423274, 1.473274, 0.03]     # x, y (pitch axis), z (along the link), about the CoM
   I3_kgm2: [0.095916, 0.098916, 0.002]
-friction:                        # ASSUMED: docs/model.md §1.8 calibration (a later issue refines it)
+# The plant's friction: the CALIBRATED rig (`rig calibrate`'s gravity reading,
+# config/calibration/buap_3dof.yaml; docs/reproduction.md "Calibration"): base Coulomb only,
+# the experiment files give the plant the calibrated true gravity (robot_sim_node.gravity_nm).
+# The uncalibrated MODEL friction (docs/model.md §1.8) is the calibration file's
+# `uncalibrated` section; `--calibration none` runs it. A test keeps these equal to the fit.
+friction:                        # ASSUMED: viscous and Stribeck as docs/model.md §1.8
   viscous_nms_per_rad: [6.84, 15.53, 0.81]
-  coulomb_nm: [0.244, 11.54, 1.369]
-  static_nm: [0.244, 11.54, 1.369]
+  coulomb_nm: [0.25241, 0.0, 0.0]
+  static_nm: [0.25241, 0.0, 0.0]
   stribeck_velocity_rad_per_s: [0.01, 0.01, 0.01]

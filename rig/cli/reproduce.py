@@ -29,6 +29,13 @@ def register(subparsers) -> None:
         metavar="auto|none|PATH",
         help="plant calibration to apply (default: config/calibration/<robot>.yaml if present)",
     )
+    p.add_argument(
+        "--reading",
+        choices=(*reproduce.READINGS, "both"),
+        default="printed",
+        help="paper 003's gains as printed (default), as the misprint search corrects them "
+        "(config/<experiment>_corrected.yaml), or both, two rows side by side",
+    )
     p.add_argument("--no-influences", action="store_true", help="deterministic runs (every influence off)")
     p.add_argument(
         "--dither-counts",
@@ -111,12 +118,21 @@ def cmd_reproduce(args) -> int:
         print(f"rig: error: {exc}", file=sys.stderr)
         return 2
     chosen = ("terneus", "sanchez") if args.paper == "all" else (args.paper,)
-    total = args.runs * sum(len(laws) for p in chosen for _, laws in reproduce.EXPERIMENTS[p])
+    readings = reproduce.READINGS if args.reading == "both" else (args.reading,)
+    total = args.runs * sum(len(laws) for p in chosen for _, laws in reproduce.EXPERIMENTS[p]) * len(readings)
     progress = Progress(total, enabled=not args.quiet)
     t0 = time.monotonic()
     try:
         rows, kept, notes = reproduce.reproduce(
-            chosen, args.runs, args.seed, influences, args.calibration, args.duration, args.via_graph, progress
+            chosen,
+            args.runs,
+            args.seed,
+            influences,
+            args.calibration,
+            args.duration,
+            args.via_graph,
+            progress,
+            readings=readings,
         )
     except RuntimeError as exc:
         progress.close()
@@ -152,23 +168,39 @@ def _spread(v):
     return "-" if v is None else _f(v, 1) + "%"
 
 
+def _corrected_note(row) -> str:
+    """The values a row's reading corrects: ``he2 [135,70,110]: he2.kv_nm[0] = 5 (printed 50)``."""
+    values = ", ".join(
+        f"{c['parameter']}[{c['index']}] = {c['value']:g} (printed {c['printed']:g})" for c in row["corrected"]
+    )
+    return f"{row['law']} {reproduce.target_label(row['target_deg'])} corrected ({row['config']}): {values}"
+
+
 def print_table(rows, notes, args, influences, wall_s) -> None:
     """The rows side by side with the papers, the improvements over PD, the checks, the settings."""
     head = (
-        f"{'paper':8s} {'target [deg]':14s} {'law':4s} | {'L2 0-5 s':>8s} {'paper':>6s} {'diff':>5s} | "
+        f"{'reading':10s} {'paper':8s} {'target [deg]':14s} {'law':4s} | {'L2 0-5 s':>8s} {'paper':>6s} {'diff':>5s} | "
         f"{'L2 4-5 s':>8s} {'paper':>6s} {'diff':>6s} | {'steady error [deg]':26s} {'paper':26s} | "
         f"{'spread':>6s} {'paper':>5s}"
     )
     print(head)
     print("-" * len(head))
+    marks = []
     for r in rows:
+        mark = ""
+        if r.get("corrected"):
+            marks.append(_corrected_note(r))
+            mark = "*" * len(marks)
         print(
-            f"{r['paper']:8s} {reproduce.target_label(r['target_deg']):14s} {r['law']:4s} | {_f(r['l2_0_5_deg']):>8s} "
+            f"{r.get('reading', 'printed') + mark:10s} {r['paper']:8s} {reproduce.target_label(r['target_deg']):14s} "
+            f"{r['law']:4s} | {_f(r['l2_0_5_deg']):>8s} "
             f"{_f(r['paper_l2_0_5_deg']):>6s} {_pct(r['l2_0_5_rel_pct']):>5s} | {_f(r['l2_4_5_deg'], 3):>8s} "
             f"{_f(r['paper_l2_4_5_deg']):>6s} {_pct(r['l2_4_5_rel_pct']):>6s} | "
             f"{_vec(r['steady_error_deg']):26s} {_vec(r['paper_steady_error_deg']):26s} | "
             f"{_f(r['spread_pct'], 1) + '%':>6s} {_spread(r['paper_spread_pct']):>5s}"
         )
+    for i, note in enumerate(marks, 1):
+        print(f"{'*' * i} {note}")
     print()
     for line in reproduce.improvements(rows):
         print(line)

@@ -65,10 +65,10 @@ def register(sub) -> None:
     )
     p.add_argument(
         "--calibration",
-        default="none",
-        metavar="none|auto|PATH",
-        help="plant calibration: none (the robot file's plant, default), auto "
-        "(config/calibration/<robot>.yaml, as rig reproduce uses), or a file",
+        default="auto",
+        metavar="auto|none|PATH",
+        help="plant calibration: auto (the calibrated rig, config/calibration/<robot>.yaml, as the robot "
+        "file and the experiment files have it; default), none (the uncalibrated MODEL plant), or a file",
     )
     p.add_argument("--bag", help="record into this folder (default: bags/<UTC stamp>_<law>/)")
     p.add_argument("--no-record", action="store_true", help="do not record a bag")

@@ -2,10 +2,14 @@
 
 A calibration (``config/calibration/<robot>.yaml``, written by ``rig calibrate``) replaces
 the plant's friction section and its true gravity coefficients; the controller keeps
-compensating the robot file's nominal gravity. :func:`calibration_for` picks the file
-(none, the robot's stored one, or a path); :func:`node_parameters` turns its overrides
-into the per-node parameters of a graph run (the batch engine takes the overrides as
-they are).
+compensating the robot file's nominal gravity. The robot file's friction and the
+experiment files' ``robot_sim_node.gravity_nm`` are the calibrated values already, so a
+plain run is the calibrated rig. The calibration file also keeps, in its ``uncalibrated``
+section, the MODEL plant (docs/model.md §1.8: the friction the robot file had before the
+calibration, gravity as printed): ``--calibration none`` runs that one
+(:func:`uncalibrated_overrides`). :func:`calibration_for` picks the overrides (none, the
+robot's stored calibration, or a path); :func:`node_parameters` turns them into the
+per-node parameters of a graph run (the batch engine takes the overrides as they are).
 """
 
 from __future__ import annotations
@@ -16,8 +20,8 @@ import yaml
 
 from rig.base import contract
 from rig.base.errors import ConfigError
-from rig.base.robots import config_dir
-from rig.engines.experiment import load_plant_overrides
+from rig.base.robots import config_dir, friction_section, load_robot, read_yaml
+from rig.engines.experiment import PLANT, TABLES, load_plant_overrides
 
 #: The ``--calibration`` choices besides a file path.
 CHOICES = ("none", "auto")
@@ -26,13 +30,16 @@ CHOICES = ("none", "auto")
 def calibration_for(robot_name: str, choice: str):
     """(plant overrides or None, the file used or None) for one robot.
 
-    ``choice``: ``"none"``; ``"auto"`` (the robot's stored calibration, if there is one);
-    or a calibration file's path (ignored, None, when it calibrates another robot).
+    ``choice``: ``"none"`` (the uncalibrated MODEL plant of the robot's stored calibration,
+    :func:`uncalibrated_overrides`; None for a robot without one, whose plant is uncalibrated
+    anyway; the file is reported as None); ``"auto"`` (the robot's stored calibration, if
+    there is one); or a calibration file's path (ignored, None, when it calibrates another robot).
     """
+    stored = stored_calibration(robot_name)
     if choice == "none":
-        return None, None
+        return (uncalibrated_overrides(stored) if stored.is_file() else None), None
     if choice == "auto":
-        path = config_dir() / "calibration" / f"{robot_name}.yaml"
+        path = stored
         if not path.is_file():
             return None, None
     else:
@@ -41,6 +48,37 @@ def calibration_for(robot_name: str, choice: str):
     if ov["robot"] != robot_name:
         return None, None
     return ov, str(path)
+
+
+def stored_calibration(robot_name: str) -> Path:
+    """Where a robot's calibration is kept: ``config/calibration/<robot>.yaml`` (it may not exist)."""
+    return config_dir() / "calibration" / f"{robot_name}.yaml"
+
+
+def uncalibrated_overrides(path) -> dict:
+    """The ``uncalibrated`` section of a calibration file as plant overrides: the MODEL plant.
+
+    Returns ``{"robot": name, "friction": {...}, "gravity_nm": [...]}``; a null
+    ``gravity_nm`` is the robot file's ``nominal_gravity_nm`` (the printed g(q)).
+
+    Raises
+    ------
+    ConfigError
+        Naming the file and the key, when the section is missing or malformed.
+    """
+    path = Path(path)
+    data = read_yaml(path)
+    section = data.get("uncalibrated") if isinstance(data, dict) else None
+    if not isinstance(section, dict):
+        raise ConfigError(path, "uncalibrated", "missing or not a mapping")
+    robot = load_robot(data.get("robot"))
+    friction = friction_section(path, section, robot["n"])
+    gravity = section.get("gravity_nm")
+    gravity = robot["nominal_gravity_nm"] if gravity is None else gravity
+    reason = TABLES[PLANT]["gravity_nm"].value_reason([float(v) for v in gravity], robot)
+    if reason:
+        raise ConfigError(path, "uncalibrated.gravity_nm", reason)
+    return {"robot": robot["name"], "friction": friction, "gravity_nm": [float(v) for v in gravity]}
 
 
 def resolve_calibration(robot: dict, choice: str):

@@ -70,7 +70,7 @@ class RunSettings:
     mode: str = "realtime"
     rate_factor: float = 0.0
     composed: bool = False
-    calibration: str = "none"
+    calibration: str = "auto"
     bag: Path | None = None
     record: bool = True
     domain_id: int | None = None

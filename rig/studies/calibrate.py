@@ -49,8 +49,9 @@ import yaml
 
 from rig.analysis.metrics import relative_pct
 from rig.base.gravity import Gravity
-from rig.base.robots import config_dir
+from rig.base.robots import config_dir, read_yaml
 from rig.engines.batch import run_experiment
+from rig.engines.calibration import uncalibrated_overrides
 from rig.engines.experiment import load_experiment
 from rig.studies.papers import load_papers, terneus_target
 
@@ -129,12 +130,17 @@ class Problem:
         }
         self.e1 = self.paper[T1]["results"]["pd"]["steady_error_deg"]
         self.e2 = self.paper[T2]["results"]["pd"]["steady_error_deg"]
-        self.base_friction = self.t1.plant["friction"]
+        # The fit starts from the uncalibrated MODEL plant (the calibration file's own section).
+        self.uncalibrated = uncalibrated_overrides(default_output())
+        self.base_friction = self.uncalibrated["friction"]
         self.runs = 0
         self._cache = {}
 
     def overrides(self, x):
-        return plant_overrides(self.reading, x, self.base_friction)
+        ov = plant_overrides(self.reading, x, self.base_friction)
+        if ov["gravity_nm"] is None:  # the printed gravity, not the experiment file's calibrated one
+            ov["gravity_nm"] = self.uncalibrated["gravity_nm"]
+        return ov
 
     def simulate(self, x, exp=None, law="pd", substeps=None):
         key = (tuple(float(v) for v in x), law, (exp or self.t1).path, substeps or self.substeps)
@@ -296,6 +302,7 @@ def write_calibration(path, report) -> None:
             "validation_45_45_90": {k: v for k, v in rep["validation"].items()},
             "stored_prediction": rep["stored_prediction"],
         },
+        "uncalibrated": _uncalibrated_section(),
         "alternatives": {
             k: {
                 "parameters": v["parameters"],
@@ -312,11 +319,18 @@ def write_calibration(path, report) -> None:
         "# friction: the robot file's friction section to use; gravity_nm: the plant's TRUE gravity\n"
         "# coefficients [a, b] of g2 = a sin q2 + b sin(q2+q3), g3 = b sin(q2+q3) (robot_sim_node's\n"
         "# gravity_nm parameter; null = the printed one). The controller keeps compensating the\n"
-        "# printed [1.02, 0.20]. `rig reproduce` uses this file unless --calibration none.\n"
+        "# printed [1.02, 0.20]. The robot file's friction and the experiment files' gravity_nm hold these\n"
+        "# values (the calibrated rig is the default); uncalibrated: the MODEL plant (docs/model.md §1.8)\n"
+        "# that --calibration none runs (gravity_nm null: the printed one).\n"
     )
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(header + yaml.safe_dump(_plain(doc), sort_keys=False, default_flow_style=None, width=110))
+
+
+def _uncalibrated_section() -> dict:
+    """The stored calibration's ``uncalibrated`` section, as it is (the MODEL plant, kept on rewrite)."""
+    return read_yaml(default_output())["uncalibrated"]
 
 
 def _plain(obj):

@@ -12,23 +12,29 @@ table shows the mean indices next to the paper's (``papers.yaml``), the relative
 differences and the run-to-run spread: the largest deviation of one run's L² 0–5 s from
 the mean, in % of the mean (the paper's "difference with the average").
 
-The plant is the experiment's, with the calibration ``config/calibration/<robot>.yaml``
-applied when it exists (``--calibration none`` leaves the robot file's plant, ``PATH``
-picks another file). Runs use the batch engine; ``--via-graph`` hands each run to the
-lockstep graph runner (``rig.engines.lockstep.run_experiment``, same signature and Result as
+The plant is the experiment's, which is the calibrated one, with the calibration
+``config/calibration/<robot>.yaml`` applied when it exists (``--calibration none`` runs
+the uncalibrated MODEL plant, ``PATH`` picks another file). ``readings`` (``--reading``)
+runs paper 003's gains as printed, as the misprint search corrects them
+(``config/<experiment>_corrected.yaml``, :mod:`rig.studies.misprints`), or both; each
+row carries its ``reading`` and the values it ``corrected``. Runs use the batch engine;
+``--via-graph`` hands each run to the lockstep graph runner
+(``rig.engines.lockstep.run_experiment``, same signature and Result as
 :func:`rig.engines.batch.run_experiment`). The command line is rig/cli/reproduce.py.
 """
 
 from __future__ import annotations
 
+from functools import partial
 from pathlib import Path
 
 import numpy as np
 
 from rig.analysis.metrics import improvement_pct, relative_pct
+from rig.base.robots import config_dir
 from rig.engines import batch, lockstep
 from rig.engines.batch import Influences
-from rig.engines.calibration import calibration_for
+from rig.engines.calibration import calibration_for, stored_calibration
 from rig.engines.experiment import load_experiment
 from rig.studies.papers import load_papers, terneus_target
 
@@ -39,7 +45,11 @@ EXPERIMENTS = {
 #: What a real rig varies from run to run (see rig.engines.batch): the true start anywhere inside
 #: the zero count, ±2 % friction per joint and run, drive noise 0.2 % of peak torque (1σ).
 DEFAULT_INFLUENCES = {"q0_dither_counts": 1.0, "friction_variation": 0.02, "torque_noise_frac": 0.002}
+#: The readings of the printed gains (``--reading``): as printed, and as the misprint search
+#: corrects them (``config/<experiment>_corrected.yaml``, where a target has corrections).
+READINGS = ("printed", "corrected")
 ROW_KEYS = (
+    "reading",
     "paper",
     "target_deg",
     "law",
@@ -142,6 +152,50 @@ def _short(path) -> str:
         return str(path)
 
 
+def reading_config(config: str, reading: str) -> str:
+    """The experiment file of ``config`` under a reading: ``<config>_corrected`` for the corrected
+    one where config/ has it, else ``config`` itself (a target whose printed gains stand)."""
+    if reading == "corrected" and (config_dir() / f"{config}_corrected.yaml").is_file():
+        return f"{config}_corrected"
+    return config
+
+
+def corrections(printed, corrected, law: str) -> list:
+    """The gains of ``law`` a corrected experiment changes: ``[{parameter, index, printed, value}]``.
+
+    ``printed`` and ``corrected`` are loaded experiments of one target; only the law's own
+    gains (``<law>.<name>``) are compared.
+    """
+    out = []
+    for key, value in corrected.controller.items():
+        if not key.startswith(f"{law}."):
+            continue
+        for j, (p, v) in enumerate(zip(printed.controller[key], value)):
+            if p != v:
+                out.append({"parameter": key, "index": j, "printed": p, "value": v})
+    return out
+
+
+def reading_rows(paper, config, law, readings, results_of) -> list:
+    """One row per reading of one experiment and law (:func:`make_row`), with ``reading`` and
+    ``corrected`` (the law's values that reading changes, :func:`corrections`).
+
+    ``results_of(experiment)`` runs it; the experiments under each reading are loaded here,
+    and a reading that changes nothing reuses the printed reading's runs.
+    """
+    printed = load_experiment(config)
+    rows, done = [], {}
+    for reading in readings:
+        name = reading_config(config, reading)
+        exp = printed if name == config else load_experiment(name)
+        changed = corrections(printed, exp, law)
+        key = name if changed else config
+        if key not in done:
+            done[key] = results_of(exp)
+        rows.append((reading, name, changed, done[key]))
+    return rows
+
+
 # -- the command ---------------------------------------------------------------------------
 
 
@@ -155,43 +209,49 @@ def reproduce(
     via_graph=False,
     progress=None,
     keep=False,
+    readings=("printed",),
 ):
-    """Run the experiments; returns (rows, {(config, law): [Result, ...]} if keep, notes)."""
+    """Run the experiments under each of ``readings`` (:data:`READINGS`); returns (rows,
+    {(config, law): [Result, ...]} (all runs if keep, else the first), notes). Rows of one
+    experiment and law follow each other, one per reading."""
     papers = load_papers()
     run = runner(via_graph)
     rows, kept, notes = [], {}, []
     for paper in papers_chosen:
         for config, laws in EXPERIMENTS[paper]:
-            exp = load_experiment(config)
-            overrides, cal_path = calibration_for(exp.robot["name"], calibration)
-            notes.append(
-                f"{config}: plant = robot file {exp.robot['name']}"
-                + (f" + calibration {_short(cal_path)}" if cal_path else " (uncalibrated)")
-            )
+            robot_name = load_experiment(config).robot["name"]
+            overrides, cal_path = calibration_for(robot_name, calibration)
+            notes.append(f"{config}: plant = {_plant_note(robot_name, calibration, cal_path)}")
             for law in laws:
-                results = []
-                for i in range(runs):
-                    r = run(
-                        exp,
-                        law=law,
-                        duration_s=duration_s,
-                        seed=seed + i,
-                        influences=influences or None,
-                        plant_overrides=overrides,
-                    )
-                    results.append(r)
+                kw = dict(law=law, duration_s=duration_s, influences=influences or None, plant_overrides=overrides)
+                results_of = partial(_runs, run, runs, seed, kw, progress, paper)
+                for reading, name, changed, results in reading_rows(paper, config, law, readings, results_of):
+                    figures = paper_figures(papers, paper, results[0].target_deg, law)
+                    row = {"reading": reading, **make_row(paper, name, law, results, figures), "corrected": changed}
+                    rows.append(row)
                     if progress:
-                        progress.step(f"{paper} {config} {law} run {i + 1}/{runs}")
-                figures = paper_figures(papers, paper, exp.controller["target_deg"], law)
-                row = make_row(paper, config, law, results, figures)
-                rows.append(row)
-                if progress:
-                    progress.row(f"{paper} {target_label(row['target_deg'])} {law}")
-                if keep:
-                    kept[(config, law)] = results
-                else:
-                    kept[(config, law)] = results[:1]
+                        progress.row(f"{paper} {target_label(row['target_deg'])} {law} ({reading})")
+                    kept[(name, law)] = results if keep else results[:1]
     return rows, kept, notes
+
+
+def _runs(run, runs: int, seed: int, kw: dict, progress, paper: str, exp) -> list:
+    """``runs`` runs of one experiment (seeds ``seed`` …), ``kw`` the runner's other arguments."""
+    out = []
+    for i in range(runs):
+        out.append(run(exp, seed=seed + i, **kw))
+        if progress:
+            progress.step(f"{paper} {Path(exp.path).stem} {kw['law']} run {i + 1}/{runs}")
+    return out
+
+
+def _plant_note(robot_name: str, calibration: str, cal_path) -> str:
+    """Which plant the runs used, for the notes under the table."""
+    if cal_path:
+        return f"robot file {robot_name} + calibration {_short(cal_path)}"
+    if calibration == "none" and stored_calibration(robot_name).is_file():
+        return f"uncalibrated MODEL plant ({_short(stored_calibration(robot_name))}, section uncalibrated)"
+    return f"robot file {robot_name} (uncalibrated)"
 
 
 # -- output --------------------------------------------------------------------------------
@@ -215,7 +275,38 @@ def _terneus_targets(rows) -> list:
     return targets
 
 
+def _per_reading(rows, lines_of) -> list:
+    """``lines_of`` over the rows of each reading, its lines prefixed by the reading when there are two."""
+    readings = list(dict.fromkeys(r.get("reading", "printed") for r in rows))
+    out = []
+    for reading in readings:
+        prefix = f"({reading}) " if len(readings) > 1 else ""
+        for line in lines_of([r for r in rows if r.get("reading", "printed") == reading]):
+            out.append((line[0], prefix + line[1]) if isinstance(line, tuple) else prefix + line)
+    return out
+
+
 def improvements(rows):
+    """The HE (ψ) improvement over PD per target, the emulator's and the paper's: one line each."""
+    return _per_reading(rows, _improvements)
+
+
+def checks(rows):
+    """The issue's fidelity targets, each (passed, text), per reading."""
+    return _per_reading(rows, _checks)
+
+
+def _within_10_pct(b, t) -> tuple:
+    """Every HE and PD L² 0–5 s within 10 % of Table VI on target ``t``: (passed, text)."""
+    rel = {k: b[k]["l2_0_5_rel_pct"] for k in ("he1", "he2", "he3", "pd")}
+    return (
+        all(abs(v) <= 10 for v in rel.values()),
+        f"{target_label(t)}: every HE and PD L2 0-5 s within 10% of Table VI: "
+        + ", ".join(f"{k.upper()} {v:+.1f}%" for k, v in rel.items()),
+    )
+
+
+def _improvements(rows):
     out = []
     for t in _terneus_targets(rows):
         b = _by(rows, "terneus", t)
@@ -240,8 +331,7 @@ def improvements(rows):
     return out
 
 
-def checks(rows):
-    """The issue's fidelity targets, each (passed, text)."""
+def _checks(rows):
     out = []
     for t in _terneus_targets(rows):
         b = _by(rows, "terneus", t)
@@ -265,6 +355,7 @@ def checks(rows):
                 + ", ".join(f"{k.upper()} {v:.0f}%" for k, v in st.items()),
             )
         )
+        out.append(_within_10_pct(b, t))
         if t == [45.0, 45.0, 90.0]:
             rel = {k: b[k]["l2_0_5_rel_pct"] for k in ("he1", "he2", "he3")}
             out.append(
