@@ -362,7 +362,8 @@ def search_law(exp, law: str, printed_law: dict, paper: dict, overrides, max_cha
             continue
         changed = apply(base.controller, reading)
         r = batch.run_experiment(base.with_controller(**changed) if changed else base, plant_overrides=overrides)
-        gains = {p: changed.get(f"{law}.{p}", base.controller[f"{law}.{p}"]) for p in printed_law}
+        prefix = f"{law}."
+        gains = {k[len(prefix) :]: changed.get(k, v) for k, v in base.controller.items() if k.startswith(prefix)}
         out.append(Scored(law, reading, statements(r, law, paper, gains, exp.robot), r if keep else None))
     return rank(out)
 

@@ -44,7 +44,9 @@ def test_loader_reads_a_preset_as_the_nodes_do():
     assert c["pd.kv_nms_per_deg"] == PAPER_TARGET["pd"]["kv_nms_per_deg"]
     assert c["psi.kp_nm"] == raw["psi"]["kp_nm"]
     assert exp.plant["substeps"] == preset()["robot_sim_node"]["ros__parameters"]["substeps"]
-    assert exp.plant["friction_scale"] == 1.0 and exp.plant["gravity_nm"] is None
+    # The preset gives the plant the calibrated true gravity (config/calibration/buap_3dof.yaml).
+    calibrated = load_plant_overrides(config_dir() / "calibration" / "buap_3dof.yaml")
+    assert exp.plant["friction_scale"] == 1.0 and exp.plant["gravity_nm"] == calibrated["gravity_nm"]
     assert exp.plant["friction"] == load_robot("buap_3dof")["friction"]
     two = load_experiment(config_dir() / "sanchez_2dof.yaml")
     assert two.robot["n"] == 2 and two.controller["law"] == "psi"
@@ -157,8 +159,10 @@ def reference_loop(config, law, n):
 
     exp = load_experiment(config).with_controller(law=law)
     robot = exp.robot
+    model = build_model(robot)
+    model.gravity_nm = np.asarray(exp.plant["gravity_nm"])  # as robot_sim_node applies its gravity_nm
     plant = Plant(
-        build_model(robot),
+        model,
         Friction.from_dict(robot["friction"], 1.0),
         robot["torque_limit_nm"],
         robot["sample_period_s"],
@@ -206,7 +210,7 @@ def test_plant_overrides_change_the_plant():
     base = run_experiment("buap_45_45_90", law="pd", duration_s=SHORT)
     heavy = run_experiment("buap_45_45_90", law="pd", duration_s=SHORT, plant_overrides={"gravity_nm": [19.0, 1.5]})
     assert heavy.plant["gravity_nm"] == [19.0, 1.5]
-    assert base.plant["gravity_nm"] == pytest.approx(BUAP["nominal_gravity_nm"])
+    assert base.plant["gravity_nm"] == pytest.approx(preset()["robot_sim_node"]["ros__parameters"]["gravity_nm"])
     assert not np.array_equal(base.q, heavy.q)
 
 

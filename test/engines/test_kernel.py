@@ -92,8 +92,10 @@ def test_batch_loop_equals_the_node_objects_stepped_one_by_one():
     robot = exp.robot
     draws = draw(5, robot["counts_per_rev"], robot["torque_limit_nm"], **INFLUENCES)
     friction = draws.friction(Friction.from_dict(exp.plant["friction"], exp.plant["friction_scale"]))
+    model = build_model(robot)
+    model.gravity_nm = np.asarray(exp.plant["gravity_nm"])  # as robot_sim_node applies its gravity_nm
     plant = Plant(
-        build_model(robot),
+        model,
         friction,
         robot["torque_limit_nm"],
         robot["sample_period_s"],

@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 
 from rig.base.robots import load_robot
+from rig.engines.calibration import stored_calibration, uncalibrated_overrides
 from rig.engines.experiment import load_experiment
 from robot_sim_node.dynamics import Buap3Dof, Sanchez2Dof, build_model
 from robot_sim_node.friction import Friction
@@ -331,7 +332,15 @@ def elbow_only(robot):
     )
 
 
+def model_friction(robot) -> Friction:
+    """The uncalibrated MODEL friction (docs/model.md §1.8; the calibration file's ``uncalibrated``
+    section), Coulomb and static friction on every joint. The robot file's own friction is the
+    calibrated one, with Coulomb friction on the base only."""
+    return Friction.from_dict(uncalibrated_overrides(stored_calibration(robot["name"]))["friction"])
+
+
 FRICTIONS = {
+    "model": model_friction,
     "robot_file": lambda robot: Friction.from_dict(robot["friction"]),
     "stribeck": stribeck,
     "elbow_only": elbow_only,
@@ -369,13 +378,13 @@ def test_friction_never_adds_energy(buap_robot, buap, fname, q0, v0):
                 break
     if fname != "elbow_only":  # (there, a base spinning alone at home never touches friction)
         assert e_prev < e0  # friction did dissipate
-    if fname == "robot_file":
-        assert rest is not None, "the rig's friction stops a free arm within 1.5 s"
+    if fname == "model":
+        assert rest is not None, "the MODEL friction stops a free arm within 1.5 s"
 
 
 def test_joint_at_rest_holds_below_static_friction(buap_robot, buap):
     """At rest, a holding torque |τ − g| < Fs on every joint moves nothing, exactly."""
-    for friction in (Friction.from_dict(buap_robot["friction"]), stribeck(buap_robot)):
+    for friction in (model_friction(buap_robot), stribeck(buap_robot)):
         q0 = np.array([0.4, 0.5, -0.3])
         tau = oracle.gravity(buap, q0) + 0.95 * friction.static_nm * np.array([1.0, -1.0, 1.0])
         plant = Plant(buap, friction, buap_robot["torque_limit_nm"], T_S, SUBSTEPS, q0_rad=q0)
@@ -388,7 +397,7 @@ def test_joint_at_rest_holds_below_static_friction(buap_robot, buap):
 @pytest.mark.parametrize("joint", [0, 1, 2])
 def test_joint_at_rest_breaks_away_above_static_friction(buap_robot, buap, joint):
     """Just above Fs (the rest held below it) the pushed joint moves, in the push's direction."""
-    for friction in (Friction.from_dict(buap_robot["friction"]), stribeck(buap_robot)):
+    for friction in (model_friction(buap_robot), stribeck(buap_robot)):
         q0 = np.array([0.4, 0.5, -0.3])
         hold = 0.5 * friction.static_nm
         hold[joint] = 1.05 * friction.static_nm[joint]
