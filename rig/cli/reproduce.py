@@ -27,7 +27,8 @@ def register(subparsers) -> None:
         "--calibration",
         default="auto",
         metavar="auto|none|PATH",
-        help="plant calibration to apply (default: config/calibration/<robot>.yaml if present)",
+        help="plant calibration: auto (config/calibration/<robot>.yaml if present: the calibrated rig, default), "
+        "none (the uncalibrated MODEL plant), or a file",
     )
     p.add_argument(
         "--reading",
