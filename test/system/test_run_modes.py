@@ -132,12 +132,12 @@ def test_graph_runner_equals_batch_with_influences_and_calibration():
     assert not np.array_equal(plain.q, b.q), "the influences and the calibration change the run"
 
 
-def test_rig_run_with_the_calibration_runs_the_calibrated_plant(domain_id, tmp_path):
-    from rig.base.robots import config_dir
+def test_rig_run_with_calibration_none_runs_the_uncalibrated_model_plant(domain_id, tmp_path):
+    """The default plant is the calibrated one (robot file and experiment file); --calibration none
+    hands the graph the MODEL plant (a robot file copy with its friction, the printed gravity)."""
     from rig.engines import batch
-    from rig.engines.experiment import load_plant_overrides
+    from rig.engines.calibration import calibration_for
 
-    calib = config_dir() / "calibration" / "buap_3dof.yaml"
     out = rig(
         "run",
         "--json",
@@ -147,14 +147,15 @@ def test_rig_run_with_the_calibration_runs_the_calibrated_plant(domain_id, tmp_p
         "--mode",
         "lockstep",
         "--calibration",
-        "auto",
+        "none",
         "--domain-id",
         str(domain_id),
     )
     assert out.returncode == 0, out.stderr[-2000:]
     summary = json.loads(out.stdout)
-    assert summary["calibration"] == str(calib)
-    ref = batch.run_experiment("buap_45_45_90", duration_s=0.5, plant_overrides=load_plant_overrides(calib))
+    assert summary["calibration"] is None
+    model, _ = calibration_for("buap_3dof", "none")
+    ref = batch.run_experiment("buap_45_45_90", duration_s=0.5, plant_overrides=model)
     plain = batch.run_experiment("buap_45_45_90", duration_s=0.5)
     assert summary["final_error_deg"] == pytest.approx(list(ref.summary()["final_error_deg"]), abs=1e-9)
     assert summary["final_error_deg"] != pytest.approx(list(plain.summary()["final_error_deg"]), abs=1e-6)
