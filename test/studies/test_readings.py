@@ -153,3 +153,15 @@ def test_make_run_is_within_3_pct_of_table_vi():
     r = run_experiment(config_dir() / "buap_45_45_90.yaml", law="he1")
     assert r.l2_0_5_deg == pytest.approx(table_vi(T1, "he1"), rel=0.03)
     assert np.all(np.abs(r.target_deg - np.degrees(r.q_final)) < 1.0)
+
+
+def test_an_experiment_file_runs_under_either_reading():
+    """rig run takes either reading's experiment file (here in its batch mode: no ROS)."""
+    from rig.engines.launcher import execute, resolve_run
+
+    final = {}
+    for name in ("buap_135_70_110", "buap_135_70_110_corrected"):
+        run = resolve_run(RunSettings(config=name, law="he2", mode="batch", record=False))
+        final[name] = execute(run)["final_error_deg"]
+    assert abs(final["buap_135_70_110"][0]) > 30  # the printed kv1 = 50 N m: the base far short
+    assert all(abs(e) < 1.0 for e in final["buap_135_70_110_corrected"])
