@@ -25,11 +25,13 @@ import json
 import sys
 
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 
 from rig.base import cdr, contract
+from rig.base import switches as sw
 from rig.base.errors import ConfigError
 from rig.base.guard import Rejections, Watchdog, check_vector
 from rig.base.timing import PeriodMeter
@@ -55,6 +57,7 @@ class ControllerNode(Node):
             raise ConfigError("parameters of " + self.get_fully_qualified_name(), name, problem)
         self.regulator = regulator(values, self.robot)
         self.regulator.warm()
+        self._init_switches(values)
         self.settings = LiveParameters(
             self, TABLE, self.robot, values, check=lambda proposed: check(proposed, self.robot), apply=self._apply
         )
@@ -89,6 +92,9 @@ class ControllerNode(Node):
             return
         self.rejections.accept()
         self.q, self.qd = q, qd
+        self._stamp_ns = contract.stamp_to_ns(msg.header.stamp)
+        if self._schedule and self._stamp_ns >= self._due_ns():
+            self._switch()
         if self.watchdog.feed():
             self.get_logger().warning("state is fresh again: commanding", throttle_duration_sec=1.0)
         # The law runs on every accepted state, as the rig's loop runs on every encoder
@@ -122,6 +128,8 @@ class ControllerNode(Node):
         tau, raw = self.regulator.command(self.q, self.qd)
         self.out_raw.publish(self.enc.encode(raw.tolist()))
         self.out_torque.publish(self.enc.encode(tau.tolist()))
+        if self._status_due:
+            self._publish_status(self._stamp_ns)
 
     @property
     def values(self) -> dict:
@@ -129,15 +137,66 @@ class ControllerNode(Node):
         return {name: self.settings.values[name] for name in SETTINGS}
 
     def _apply(self, values, names):
-        """Post-set: the next sample uses the new law, target and gains."""
+        """Post-set: the next sample uses the new law, target and gains (a regulator the
+        schedule built before the run, or one built now: a few µs, no compilation); the
+        status, stamped with that sample's state, goes out with its command."""
+        if "switch_origin_ns" in names:
+            self._origin_ns = values["switch_origin_ns"]
+        if not set(names) & set(SETTINGS):
+            return
         old_law = self.regulator.law
-        self.regulator = regulator(values, self.robot)
+        prebuilt, self._prebuilt = self._prebuilt, None
+        self.regulator = prebuilt if prebuilt is not None else regulator(values, self.robot)
         if values["law"] != old_law:
             self.get_logger().info(f"law {old_law} -> {values['law']}")
-        self._publish_status()
+        self._status_due = True
 
-    def _publish_status(self):
-        self.pub_status.publish(String(data=json.dumps(describe(self.values))))
+    def _publish_status(self, stamp_ns=None):
+        """The settings in force; ``stamp_ns``: the stamp of the first state they act on."""
+        status = describe(self.values)
+        if stamp_ns is not None:
+            status["stamp_ns"] = int(stamp_ns)
+        self._status_due = False
+        self.pub_status.publish(String(data=json.dumps(status)))
+
+    # -- the switch schedule (rig/base/switches.py) -------------------------------------
+
+    def _init_switches(self, values):
+        """The controller's entries of ``switches``, each with its regulator built (and warm) now."""
+        self._status_due, self._prebuilt, self._stamp_ns = False, None, 0
+        self._origin_ns = values["switch_origin_ns"]
+        try:
+            entries = sw.of_node(sw.parse_schedule(values["switches"]), contract.CONTROLLER_NODE)
+        except ValueError as exc:
+            raise ConfigError("parameters of " + self.get_fully_qualified_name(), "switches", str(exc)) from None
+        period = self.robot["sample_period_s"]
+        settings, self._schedule = dict(values), []
+        for e in entries:
+            row = TABLE.get(e.name)
+            value = [float(v) for v in e.value] if row and row.type == "double_array" else e.value
+            value = float(value) if row and row.type == "double" else value
+            settings[e.name] = value
+            reason = check(settings, self.robot) if row and e.name in SETTINGS else f"{e.name}: not a setting"
+            if reason:
+                raise ConfigError("parameters of " + self.get_fully_qualified_name(), "switches", reason)
+            built = regulator(settings, self.robot)
+            built.warm()
+            self._schedule.append((contract.sample_time_ns(e.sample(period), period), e, value, built))
+
+    def _due_ns(self):
+        """The stamp from which the next entry applies: k·T (lockstep), origin + k·T (realtime)."""
+        if self.lockstep:
+            return self._schedule[0][0]
+        return self._schedule[0][0] + self._origin_ns if self._origin_ns else 1 << 63
+
+    def _switch(self):
+        """Apply the due entry to the state just accepted, through the node's own set (no service)."""
+        _, entry, value, built = self._schedule.pop(0)
+        self._prebuilt = built
+        result = self.set_parameters([Parameter(entry.name, value=value)])[0]
+        if not result.successful:
+            self._prebuilt = None
+            self.get_logger().error(f"switch {entry.text} refused: {result.reason}")
 
 
 def main(args=None):

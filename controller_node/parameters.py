@@ -86,6 +86,25 @@ TABLE = Table(
             min=0,
             max=1_000_000,
         ),
+        Param(
+            "switches",
+            "string",
+            "",
+            "switch schedule: `T:NAME=VALUE` entries joined by `;` (rig/base/switches.py), each applied "
+            "at the first state stamped at or after T; empty: none",
+        ),
+        Param(
+            "switch_origin_ns",
+            "int",
+            0,
+            "realtime: the wall time of the run's sample 0 that the schedule's times count from "
+            "(0: not started, no entry applies); `rig run` sets it when it enables the drives",
+            units="ns",
+            min=0,
+            max=2**63 - 1,
+            runtime=True,
+            scope="run",
+        ),
         *COMMON_LAST,
     ),
 )

@@ -44,12 +44,14 @@ from rclpy.clock import Clock as RclClock
 from rclpy.clock import ClockType
 from rclpy.exceptions import InvalidTopicNameException
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.validate_full_topic_name import validate_full_topic_name
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, Int32MultiArray
 
 from rig.base import cdr, contract
+from rig.base import switches as sw
 from rig.base.guard import Rejections, Watchdog, check_vector
 from rig.base.timing import PeriodMeter
 from rig.runtime.parameters import LiveParameters, declare, run_mode
@@ -97,6 +99,7 @@ class RobotSimNode(Node):
         self.pub_counts = self.create_publisher(Int32MultiArray, contract.ENCODER_COUNTS, qos)
         self.pub_truth = self.create_publisher(JointState, contract.TRUE_JOINT_STATES, qos)
         self.sub_command = None
+        self._init_switches(values)
         self._subscribe(values["command_topic"])
         n = robot["n"]
         # The 400 Hz messages as CDR bytes (rig/base/cdr.py: no per-message conversion in rclpy).
@@ -121,13 +124,68 @@ class RobotSimNode(Node):
             self._start_timer = self.create_timer(0.02, self._lockstep_start, clock=self._wall)
 
     def _subscribe(self, topic):
-        if self.sub_command is not None:
-            self.destroy_subscription(self.sub_command)
-        self.sub_command = self.create_subscription(Float64MultiArray, topic, self._on_command, self.qos)
+        """Take commands from ``topic``: make before break. The first topic at once; a new one
+        is subscribed while the old one still drives the arm, and becomes the source with its
+        first command (so no sample goes without one); a topic the schedule subscribed at
+        start becomes it at once, with the latest command it already holds."""
+        topic = topic if topic.startswith("/") else "/" + topic
+        if topic in self._standby:
+            self._activate(topic)
+            latest = self._standby_msg.pop(topic, None)
+            if latest is not None:
+                command, reason = check_vector(latest.data, self.robot["n"], self.command_bound)
+                self.command = self.command if reason else command
+        elif self.sub_command is None:
+            self._standby[topic] = self._command_subscription(topic)
+            self._activate(topic)
+        else:
+            self._pending = topic
+            self._standby[topic] = self._command_subscription(topic)
+
+    def _command_subscription(self, topic):
+        def on_message(msg):
+            if topic == self._active:
+                self._on_command(msg)
+            elif topic == self._pending:
+                self._activate(topic)
+                self._on_command(msg)
+            else:
+                self._standby_msg[topic] = msg
+
+        return self.create_subscription(Float64MultiArray, topic, on_message, self.qos)
+
+    def _activate(self, topic):
+        """``topic``'s subscription becomes the command source; the old one is dropped."""
+        old, self.sub_command = self.sub_command, self._standby.pop(topic)
+        self._active, self._pending = topic, None
+        if old is not None:
+            self.destroy_subscription(old)
         self._sources_ok = False
         self._pinned_gid = None
         self._source_problem = ""
         self._check_sources()
+
+    def _init_switches(self, values):
+        """The plant's entries of the schedule; a scheduled command topic is subscribed now."""
+        self._standby, self._standby_msg, self._active, self._pending = {}, {}, None, None
+        period = self.robot["sample_period_s"]
+        entries = sw.of_node(sw.parse_schedule(values["switches"]), contract.PLANT_NODE)
+        self._schedule = []
+        for e in entries:
+            row = TABLE.get(e.name)
+            value = [float(v) for v in e.value] if row is not None and row.type == "double_array" else e.value
+            if e.name == "command_topic":
+                value = value if value.startswith("/") else "/" + value
+                self._standby[value] = self._command_subscription(value)
+            self._schedule.append((e.sample(period), e, value))
+
+    def _apply_switches(self):
+        """Before the step from sample k: the entries due at k, through the node's own set."""
+        while self._schedule and self.plant.k >= self._schedule[0][0]:
+            _, entry, value = self._schedule.pop(0)
+            result = self.set_parameters([Parameter(entry.name, value=value)])[0]
+            if not result.successful:
+                self.get_logger().error(f"switch {entry.text} refused: {result.reason}")
 
     def _command_writers(self):
         """(node, endpoint GID as hex) of every writer on the command topic, sorted."""
@@ -190,6 +248,8 @@ class RobotSimNode(Node):
                 self._publish_sample()
 
     def _may_step(self):
+        if self._schedule and self.enabled:
+            self._apply_switches()
         return self.enabled and (self.max_samples == 0 or self.plant.k < self.max_samples)
 
     def _on_tick(self):
@@ -200,8 +260,9 @@ class RobotSimNode(Node):
                 f"{self.watchdog.trips} trips so far",
                 throttle_duration_sec=1.0,
             )
+        may_step = self._may_step()  # (a switch due now applies first)
         command = self.command * 0.0 if self.watchdog.tripped else self.command
-        if self._may_step():
+        if may_step:
             self.plant.step(self.draws.noisy_command(command))
         self._publish_sample()
 

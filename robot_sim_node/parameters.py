@@ -107,6 +107,14 @@ TABLE = Table(
             "is its owner node, the writer (GID) pinned when this was set",
             runtime=True,
         ),
+        Param(
+            "switches",
+            "string",
+            "",
+            "switch schedule (rig/base/switches.py): the entries `T:robot_sim_node.NAME=VALUE` apply "
+            "before the step from the sample at or after T; `rig run` sets it from --switch",
+            scope="run",
+        ),
         *COMMON_LAST,
     ),
 )

@@ -27,15 +27,27 @@ def _period_lines(sample_period: dict) -> list:
     ]
 
 
+def _at_sample(switch: dict) -> str:
+    return "" if switch.get("sample") is None else f" (sample {switch['sample']})"
+
+
+def _from_sample(segment: dict) -> str:
+    return "" if segment.get("start_sample") is None else f" from sample {segment['start_sample']}"
+
+
 def _switch_and_segment_lines(r: dict) -> list:
     lines = []
     if r["switches"]:
         lines.append("switches:")
-        lines += [f"  t = {s['t_s']:.4f} s  {s['from']} → {s['to']} ({', '.join(s['changed'])})" for s in r["switches"]]
+        lines += [
+            f"  t = {s['t_s']:.4f} s{_at_sample(s)}  {s['from']} → {s['to']} ({', '.join(s['changed'])})"
+            for s in r["switches"]
+        ]
     if len(r["segments"]) > 1:
         lines.append("segments:")
         lines += [
-            f"  {s['index']}: {s['law']:<6} {s['t_start_s']:8.4f} – {s['t_end_s']:8.4f} s  "
+            f"  {s['index']}: {s['law']:<6} {s['t_start_s']:8.4f} – {s['t_end_s']:8.4f} s"
+            f"{_from_sample(s)}  "
             f"L² {s['l2_deg']:.4f} deg, last 1 s {s['l2_last_1s_deg']:.4f} deg, "
             f"steady {fmt_list(s['steady_error_deg'])} deg"
             for s in r["segments"]

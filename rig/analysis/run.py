@@ -22,8 +22,12 @@ the arm already moving, t = 0 is its first sample.
 
 Controller switches: a status message applies to the truth samples received (log time)
 at or after it; the first status also applies to the samples before it (it is latched
-and may reach the recorder after the first samples). A segment is a stretch with the
-same law, target and gains.
+and may reach the recorder after the first samples). A status that carries ``stamp_ns``
+(the stamp of the first state the settings act on: the rig's controller and the batch
+engine write it) applies from the truth sample of that stamp when there is one (lockstep,
+batch: the estimate is stamped k·T), else (realtime: the estimate has a wall stamp) from
+the last truth sample received before the status, the reading the controller had just
+acted on. A segment is a stretch with the same law, target and gains.
 """
 
 from __future__ import annotations
@@ -182,6 +186,8 @@ def _status_settings(data) -> dict | None:
     out = {"law": str(s.get("law", "unknown")), "target_deg": target, "gains": s.get("gains", {})}
     if isinstance(s.get("robot"), str):
         out["robot"] = s["robot"]
+    if isinstance(s.get("stamp_ns"), int):
+        out["stamp_ns"] = s["stamp_ns"]
     return out
 
 
@@ -250,9 +256,11 @@ def same_settings(a: dict, b: dict) -> bool:
 def _segments(events: list, log_ns: np.ndarray) -> tuple[np.ndarray, list]:
     """(segment index per sample (N,), settings per segment) from the settings events.
 
-    Each sample takes the last event received at or before it (the first event also
-    covers the samples before it); consecutive equal settings are one segment, and only
-    the segments that hold samples are kept, renumbered from 0.
+    ``events`` are (position, settings) and ``log_ns`` the samples' positions on the same
+    axis (``load_run`` passes truth indices). Each sample takes the last event at or
+    before it (the first event also covers the samples before it); consecutive equal
+    settings are one segment, and only the segments that hold samples are kept,
+    renumbered from 0.
     """
     events = sorted(events, key=lambda e: e[0])
     ev_ns = np.array([e[0] for e in events], dtype=np.int64)
@@ -265,6 +273,24 @@ def _segments(events: list, log_ns: np.ndarray) -> tuple[np.ndarray, list]:
     segment = np.asarray(seg_of_event)[which]
     used, segment = np.unique(segment, return_inverse=True)
     return segment.reshape(-1), [settings[int(s)] for s in used]
+
+
+def _event_samples(events: list, log_ns: np.ndarray, stamp_ns: np.ndarray) -> list:
+    """(index of the first truth sample it acts on, settings) of every settings event (module docstring).
+
+    By index, not log time: a lockstep recorder stamps many messages with one /clock time.
+    """
+    out = []
+    for t_ns, s in events:
+        at = np.flatnonzero(stamp_ns == s["stamp_ns"]) if "stamp_ns" in s else []
+        if len(at):
+            i = int(at[0])
+        elif "stamp_ns" in s:
+            i = max(int(np.searchsorted(log_ns, t_ns, side="right")) - 1, 0)
+        else:
+            i = int(np.searchsorted(log_ns, t_ns, side="left"))
+        out.append((i, s))
+    return out
 
 
 def _estimates(rows: list, n: int):
@@ -302,8 +328,9 @@ def load_run(path, controller: str | None = None, robot: str | None = None) -> R
     values = np.array([r[2:] for r in msgs.truth], dtype=float)
     time_ns, time_source = _time_axis(log_ns, stamp_ns)
     i0 = start_index(values[:, :n], values[:, 2 * n :])
+    events = [(i - i0, s) for i, s in _event_samples(msgs.events, log_ns, stamp_ns)]
     log_ns, time_ns, values = log_ns[i0:], time_ns[i0:], values[i0:]
-    segment, settings = _segments(msgs.events, log_ns)
+    segment, settings = _segments(events, np.arange(len(log_ns)))
     for s in settings:
         if len(s["target_deg"]) != n:
             raise AnalysisError(

@@ -139,13 +139,28 @@ def segments_and_switches(run: Run, sel: np.ndarray, rule: str = RIEMANN) -> tup
         else:
             t1 = float(run.t[m][0])
             entry.update({"t_start_s": t1, "t_end_s": t1, "samples": int(m.sum())})
+        if k:
+            entry["start_sample"] = _sample_index(run, entry["t_start_s"])
         segments.append(entry)
         if k:
             prev = run.settings[seg_ids[k - 1]]
             switches.append(
-                {"t_s": entry["t_start_s"], "from": prev["law"], "to": s["law"], "changed": _changed(prev, s)}
+                {
+                    "t_s": entry["t_start_s"],
+                    "sample": _sample_index(run, entry["t_start_s"]),
+                    "from": prev["law"],
+                    "to": s["law"],
+                    "changed": _changed(prev, s),
+                }
             )
     return segments, switches
+
+
+def _sample_index(run: Run, t_s: float):
+    """The plant's sample k at time ``t_s`` of the run (its stamp k·T), or None on a log-time axis."""
+    if run.time_source != "header.stamp":
+        return None
+    return round((run.t0_stamp_ns + t_s * 1e9) / (run.robot["sample_period_s"] * 1e9))
 
 
 def _window_mask(run: Run, window) -> np.ndarray:

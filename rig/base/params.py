@@ -133,7 +133,7 @@ class Param:
             return self._array_reason(value, robot)
         if self.choices is not None and value not in self.choices:
             return f"unknown {self.name} {value!r} (known: {', '.join(self.choices)})"
-        if self.type == "string" and not value:
+        if self.type == "string" and not value and self.default != "":
             return f"expected {self._what()}, got {value!r}"
         if self.type in ("int", "double") and (not isinstance(value, Real) or not self._in_range(value)):
             return f"expected {self._what()}, got {value!r}"

@@ -80,6 +80,15 @@ def register(sub) -> None:
         "holds, printed at the start and in the summary; pass $ROS_DOMAIN_ID to use the shell's)",
     )
     p.add_argument("--log-dir", type=Path, default=None, help="where the nodes' logs go (default: a temp folder)")
+    p.add_argument(
+        "--switch",
+        action="append",
+        default=[],
+        metavar="T:NAME=VALUE",
+        help="at the sample whose time is T [s] set a parameter: NAME is the controller's (3.0:law=pd) or "
+        "NODE.NAME (6.0:robot_sim_node.command_topic=/b/torque_command); repeatable, times increasing; "
+        "added to the experiment file's controller_node.switches (docs/switches.md)",
+    )
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     p.set_defaults(func=cmd_run)
 
@@ -99,6 +108,7 @@ def settings_of(args) -> RunSettings:
         record=not args.no_record,
         domain_id=args.domain_id,
         log_dir=args.log_dir,
+        switches=tuple(args.switch),
     )
 
 
@@ -120,6 +130,7 @@ def cmd_run(args) -> int:
         print(json.dumps(summary, default=float))
         return 0
     print_summary(summary, run.experiment.robot)
+    print_switches(summary.get("switches", []))
     if "analysis" in summary:
         print()
         print(format_report(summary["analysis"]))
@@ -138,3 +149,10 @@ def print_summary(s: dict, robot: dict) -> None:
         robot["joint_names"], s["final_error_deg"], s["peak_torque_nm"], robot["torque_limit_nm"]
     ):
         print(f"{name:<10}{e:>20.4f}{t:>20.3f}{lim:>14.1f}")
+
+
+def print_switches(rows: list) -> None:
+    """Each switch of the schedule: requested time and sample, and the sample it landed on."""
+    for r in rows:
+        landed = "not shown in the bag" if r["landed_sample"] is None else f"landed at sample {r['landed_sample']}"
+        print(f"switch {r['entry']}: requested t = {r['requested_t_s']:g} s (sample {r['requested_sample']}), {landed}")

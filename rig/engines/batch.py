@@ -43,12 +43,13 @@ from dataclasses import asdict, dataclass, field, fields
 import numpy as np
 
 from controller_node.parameters import gains_of
-from controller_node.settings import regulator
+from controller_node.settings import describe, regulator
 from encoder_node.estimator import BackwardDifference
 from rig.analysis import metrics
+from rig.base import contract
 from rig.base.jit import JIT
 from rig.engines.closed_loop import run_loop
-from rig.engines.experiment import load_experiment, prepare
+from rig.engines.experiment import CONTROLLER, TABLES, load_experiment, prepare
 from robot_sim_node.dynamics import build_model
 from robot_sim_node.encoder import quantize
 from robot_sim_node.friction import Friction
@@ -221,6 +222,7 @@ def run_experiment(
     influences=None,
     plant_overrides=None,
     substeps=None,
+    switches=(),
 ) -> Result:
     """Run one experiment in-process and return its :class:`Result`.
 
@@ -244,6 +246,9 @@ def run_experiment(
         (:func:`rig.engines.experiment.load_plant_overrides`).
     substeps : int, optional
         Overrides the plant's RK4 substeps per sample.
+    switches : sequence of rig.base.switches.Switch
+        A checked schedule of controller entries (:func:`rig.engines.switches.schedule`):
+        entry i's settings act from its sample on, as the controller node applies them.
 
     Raises
     ------
@@ -260,9 +265,11 @@ def run_experiment(
     plant = _plant(exp, plant_overrides or {}, draws, steps)
     N = round(duration_s / robot["sample_period_s"])
     estimator = BackwardDifference(robot["counts_per_rev"], robot["sample_period_s"])  # as encoder_node
-    logs, final, wall = _closed_loop(plant, estimator, regulator(exp.controller, robot), draws, N)
+    segments = _segments(exp, switches)
+    logs, final, wall = _closed_loop(plant, estimator, [(k, reg) for k, reg, _ in segments], draws, N)
     header = run_header(exp, N, steps, seed, infl)
-    return Result(**header, plant=_plant_record(plant, draws), wall_s=wall, **logs, **final)
+    extra = {"switch_statuses": [(k, status) for k, _, status in segments[1:]]} if switches else {}
+    return Result(**header, plant=_plant_record(plant, draws), wall_s=wall, extra=extra, **logs, **final)
 
 
 def _plant_record(plant: Plant, draws) -> dict:
@@ -299,7 +306,34 @@ def run_header(exp, n_samples: int, substeps: int, seed: int, influences: Influe
     }
 
 
-def _closed_loop(plant: Plant, estimator: BackwardDifference, reg, draws, n_samples: int):
+def _segments(exp, switches) -> list:
+    """[(first sample, Regulator, status)] of the run: the experiment's from 0, then one per
+    switch entry; the status is the one the controller node publishes with that sample's command."""
+    robot, period_s = exp.robot, exp.robot["sample_period_s"]
+    values, out = dict(exp.controller), [(0, regulator(exp.controller, robot), None)]
+    for e in switches:
+        row = TABLES[CONTROLLER][e.name]
+        values[e.name] = [float(v) for v in e.value] if row.type == "double_array" else e.value
+        k = e.sample(period_s)
+        status = {**describe(values), "stamp_ns": contract.sample_time_ns(k, period_s)}
+        out.append((k, regulator(values, robot), status))
+    return out
+
+
+def _segment_arrays(segments: list) -> tuple:
+    """The kernel's per-segment arguments (seg_start, law, λ, K, target) and the shared rest."""
+    args = [r.kernel_args for _, r in segments]
+    return (
+        np.array([k for k, _ in segments], dtype=np.int64),
+        np.array([a[0] for a in args], dtype=np.int64),
+        np.array([a[1] for a in args], dtype=np.float64),
+        np.ascontiguousarray(np.stack([a[2] for a in args])),
+        np.ascontiguousarray(np.stack([a[3] for a in args])),
+        *args[0][4:],
+    )
+
+
+def _closed_loop(plant: Plant, estimator: BackwardDifference, segments: list, draws, n_samples: int):
     """Run the compiled closed loop (:func:`rig.engines.closed_loop.run_loop`) for ``n_samples``.
 
     Returns ``(logs, final, wall_s)``: the per-sample logs of shape (N, n) — q, q̇, applied τ and
@@ -325,7 +359,7 @@ def _closed_loop(plant: Plant, estimator: BackwardDifference, reg, draws, n_samp
         plant.q,
         estimator.cpr.astype(np.float64),
         estimator.rad_per_count,
-        *reg.kernel_args,
+        *_segment_arrays(segments),
         noise,
         N,
         arr["q"],

@@ -16,7 +16,8 @@ def write_result(result, path, start_ns: int = 0) -> str:
     0 at k = 0; at k = N the final state), ``/encoder/counts``, ``/joint_states`` (the
     estimate), the controller's ``torque_command`` and ``torque_raw`` (at k = N those of
     :attr:`~rig.engines.batch.Result.final_sample`, when the result has one); one ``status``
-    at k = 0. Returns the bag path.
+    at k = 0, and one after the command of each switch's sample (``extra["switch_statuses"]``).
+    Returns the bag path.
     """
     ser = Serializer()
     names = list(result.joint_names)
@@ -35,6 +36,7 @@ def write_result(result, path, start_ns: int = 0) -> str:
         w.write(status_topic, start_ns, ser("std_msgs/msg/String", {"data": json.dumps(status)}))
         n = len(result.t)
         zero = [0.0] * len(names)
+        statuses = dict(result.extra.get("switch_statuses", ()))
         for k in range(n + 1):
             t = start_ns + contract.sample_time_ns(k, result.period_s)
             w.write(contract.CLOCK, t, ser("rosgraph_msgs/msg/Clock", {"clock": stamp(t)}))
@@ -66,4 +68,6 @@ def write_result(result, path, start_ns: int = 0) -> str:
             w.write(contract.JOINT_STATES, t, ser("sensor_msgs/msg/JointState", joint_state(t, names, q_est, qd_est)))
             w.write(torque_topic, t, ser("std_msgs/msg/Float64MultiArray", float64_array(tau_cmd)))
             w.write(raw_topic, t, ser("std_msgs/msg/Float64MultiArray", float64_array(tau_raw)))
+            if k in statuses:
+                w.write(status_topic, t, ser("std_msgs/msg/String", {"data": json.dumps(statuses[k])}))
     return str(path)

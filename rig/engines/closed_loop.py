@@ -34,10 +34,11 @@ def run_loop(
     q0,
     cpr,
     rad_per_count,
-    law,
-    lam,
-    K,
-    target,
+    seg_start,
+    seg_law,
+    seg_lam,
+    seg_K,
+    seg_target,
     ctl_limit,
     gkind,
     gcoef,
@@ -64,8 +65,13 @@ def run_loop(
         Initial angle [rad] (at rest).
     cpr, rad_per_count : ndarray, shape (n,)
         The encoders (counts per revolution as float64, 2π/cpr [rad]).
-    law, lam, K, target, ctl_limit, gkind, gcoef
-        The regulator (:func:`controller_node.laws.regulate`).
+    seg_start : ndarray, shape (S,), int64
+        The sample each of the S regulator segments starts at (``seg_start[0] == 0``,
+        increasing): a switch schedule's entries (rig/engines/switches.py); S = 1 without one.
+    seg_law, seg_lam, seg_K, seg_target : ndarray, shapes (S,), (S,), (S, 3, n), (S, n)
+        Each segment's law id, λ, gains and target (:func:`controller_node.laws.regulate`).
+    ctl_limit, gkind, gcoef
+        The regulator's limits and ĝ, the same in every segment.
     noise : ndarray, shape (N, n) or (0, n)
         Drive torque noise [N·m] added to the command of sample k, or none.
     q_log, qd_log, applied_log : ndarray, shape (N, n)
@@ -94,26 +100,29 @@ def run_loop(
     free = np.empty(n, dtype=np.int64)
     # The kernel's argument list, packed as in its signature.
     # fmt: off
-    _samples(kind, c, fr, drive_limit, dt, substeps, cpr, rad_per_count, law, lam, K, target, ctl_limit,
-             gkind, gcoef, noise, n_samples, q_log, qd_log, counts_log, q_est_log, qd_est_log, tau_log,
-             raw_log, applied_log, q, qd, last, unwrapped, counts, q_est, v_est, tau, raw, cmd, applied,
-             work, flags, A, free)
+    _samples(kind, c, fr, drive_limit, dt, substeps, cpr, rad_per_count, seg_start, seg_law, seg_lam, seg_K,
+             seg_target, ctl_limit, gkind, gcoef, noise, n_samples, q_log, qd_log, counts_log, q_est_log,
+             qd_est_log, tau_log, raw_log, applied_log, q, qd, last, unwrapped, counts, q_est, v_est, tau, raw,
+             cmd, applied, work, flags, A, free)
     # fmt: on
 
 
 # fmt: off
 @jit_noalloc
-def _samples(kind, c, fr, drive_limit, dt, substeps, cpr, rad_per_count, law, lam, K, target, ctl_limit,
-             gkind, gcoef, noise, n_samples, q_log, qd_log, counts_log, q_est_log, qd_est_log, tau_log,
-             raw_log, applied_log, q, qd, last, unwrapped, counts, q_est, v_est, tau, raw, cmd, applied,
-             work, flags, A, free):
+def _samples(kind, c, fr, drive_limit, dt, substeps, cpr, rad_per_count, seg_start, seg_law, seg_lam, seg_K,
+             seg_target, ctl_limit, gkind, gcoef, noise, n_samples, q_log, qd_log, counts_log, q_est_log,
+             qd_est_log, tau_log, raw_log, applied_log, q, qd, last, unwrapped, counts, q_est, v_est, tau, raw,
+             cmd, applied, work, flags, A, free):
     """:func:`run_loop`'s samples on its preallocated state and scratch (no NRT inside the loop)."""
     n = q.shape[0]
     noisy = noise.shape[0] > 0
+    s = 0
     for k in range(n_samples + 1):
+        while s + 1 < seg_start.shape[0] and k >= seg_start[s + 1]:
+            s += 1
         quantize_into(q, cpr, counts)
         estimate(counts, last, unwrapped, k == 0, rad_per_count, dt, q_est, v_est)
-        regulate(law, lam, K, target, ctl_limit, gkind, gcoef, q_est, v_est, tau, raw)
+        regulate(seg_law[s], seg_lam[s], seg_K[s], seg_target[s], ctl_limit, gkind, gcoef, q_est, v_est, tau, raw)
         for i in range(n):
             counts_log[k, i] = counts[i]
             q_est_log[k, i] = q_est[i]

@@ -70,6 +70,9 @@ class GraphPlan:
         Lockstep pacing: at most this many simulated s per wall s (0: unpaced).
     extra : dict
         More parameters per node name, merged into the run's overrides file.
+    switches : str
+        The run's checked switch schedule (``switches`` of the controller and the plant,
+        :mod:`rig.base.switches`); "" for none.
     """
 
     cfg_path: Path
@@ -83,6 +86,7 @@ class GraphPlan:
     composed: bool = False
     rate_factor: float = 0.0
     extra: dict = field(default_factory=dict)
+    switches: str = ""
 
     @property
     def lockstep(self) -> bool:
@@ -131,6 +135,9 @@ def write_overrides(plan: GraphPlan) -> Path:
     sections = run_overrides(plan.controller, plan.mode, plan.n_samples, plan.rate_factor, plan.observers)
     for node, params in plan.extra.items():
         sections.setdefault(node, {"ros__parameters": {}})["ros__parameters"].update(params)
+    if plan.switches:
+        for node in (contract.PLANT_NODE, contract.CONTROLLER_NODE):
+            sections[node]["ros__parameters"]["switches"] = plan.switches
     path = plan.log_dir / "overrides.yaml"
     path.write_text(json.dumps(sections))
     return path
@@ -232,7 +239,10 @@ def _follow(plan: GraphPlan, graph: Started) -> dict:
             return {"error": problem}
         if graph.recorder is not None:
             rec.wait_recorder_ready(graph.recorder.popen, received=not plan.lockstep, spin=monitor.spin_once)
+        origin_ns = time.time_ns()
         problem = monitor.enable_drives()
+        if not problem and plan.switches and not plan.lockstep:
+            problem = monitor.set_switch_origin(origin_ns)
         if problem:
             return {"error": problem}
         budget_s = RUN_TIMEOUT_MARGIN_S + 4.0 * plan.n_samples * plan.robot["sample_period_s"]

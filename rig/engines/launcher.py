@@ -21,9 +21,10 @@ from pathlib import Path
 
 from rig.analysis import analyze
 from rig.bags import default_output
+from rig.base import switches as sw
 from rig.base.errors import ConfigError
 from rig.base.processes import pick_domain_id
-from rig.engines import batch, calibration
+from rig.engines import batch, calibration, switches
 from rig.engines.experiment import Experiment, prepare, resolve
 from rig.engines.graph import GraphPlan, run_graph
 
@@ -61,6 +62,8 @@ class RunSettings:
         ROS_DOMAIN_ID of every process (None: a free one in 100–199).
     log_dir : Path or None
         Where the nodes' logs go (None: a new temporary folder, kept).
+    switches : tuple of str
+        ``T:NAME=VALUE`` entries (``--switch``), added to the experiment file's schedule.
     """
 
     config: str = DEFAULT_CONFIG
@@ -75,6 +78,7 @@ class RunSettings:
     record: bool = True
     domain_id: int | None = None
     log_dir: Path | None = None
+    switches: tuple = ()
 
     def __post_init__(self):
         if not (self.duration_s > 0 and math.isfinite(self.duration_s)):
@@ -95,6 +99,7 @@ class ResolvedRun:
     bag_dir: Path | None
     domain_id: int | None
     domain_id_picked: bool
+    switches: list = ()
 
     @property
     def n_samples(self) -> int:
@@ -117,9 +122,10 @@ def resolve_run(settings: RunSettings) -> ResolvedRun:
         bag_dir = Path(settings.bag) if settings.bag else default_output(exp.controller["law"])
         if bag_dir.exists() and any(bag_dir.iterdir()):
             raise ConfigError("--bag", "-", f"{bag_dir} exists and is not empty")
+    entries = switches.schedule(exp, settings.switches, settings.duration_s, settings.mode)
     picked = settings.domain_id is None and settings.mode != "batch"
     domain_id = pick_domain_id() if picked else settings.domain_id
-    return ResolvedRun(settings, cfg_path, exp, overrides, cal_file, bag_dir, domain_id, picked)
+    return ResolvedRun(settings, cfg_path, exp, overrides, cal_file, bag_dir, domain_id, picked, entries)
 
 
 def execute(run: ResolvedRun) -> dict:
@@ -138,12 +144,17 @@ def execute(run: ResolvedRun) -> dict:
     if run.bag_dir is not None:
         summary["bag"] = str(run.bag_dir)
         summary["analysis"] = analyze(run.bag_dir)
+    if run.switches:
+        period_s = run.experiment.robot["sample_period_s"]
+        summary["switches"] = switches.landed(run.switches, summary.get("analysis"), period_s)
     return summary
 
 
 def _run_batch(run: ResolvedRun) -> dict:
     exp = run.experiment
-    result = batch.run_experiment(exp, duration_s=run.settings.duration_s, plant_overrides=run.plant_overrides)
+    result = batch.run_experiment(
+        exp, duration_s=run.settings.duration_s, plant_overrides=run.plant_overrides, switches=run.switches
+    )
     s = result.summary()
     if run.bag_dir is not None:
         result.to_bag(run.bag_dir)
@@ -181,6 +192,7 @@ def _run_graph(run: ResolvedRun) -> dict:
             composed=settings.composed,
             rate_factor=settings.rate_factor,
             extra=extra,
+            switches=sw.join(run.switches),
         )
         summary = run_graph(plan)
     summary["domain_id"] = run.domain_id

@@ -179,3 +179,9 @@ class GraphMonitor:
         """Set the plant's ``enabled`` parameter; None, or the plant's reason for refusing."""
         ok, reason = ParamClient(self.node, contract.PLANT_NODE, ENABLE_TIMEOUT_S, self.executor).set("enabled", True)
         return None if ok else f"the plant refused to enable its drives: {reason}"
+
+    def set_switch_origin(self, origin_ns: int):
+        """Realtime: tell the controller the wall time [ns] its schedule counts from; None or its reason."""
+        client = ParamClient(self.node, contract.CONTROLLER_NODE, ENABLE_TIMEOUT_S, self.executor)
+        ok, reason = client.set("switch_origin_ns", int(origin_ns))
+        return None if ok else f"the controller refused the switch origin: {reason}"
