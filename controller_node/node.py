@@ -23,7 +23,9 @@ over; it commands again at the next fresh state. /diagnostics ~1 Hz.
 
 import json
 import sys
+import time
 
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile
@@ -93,7 +95,7 @@ class ControllerNode(Node):
         self.rejections.accept()
         self.q, self.qd = q, qd
         self._stamp_ns = contract.stamp_to_ns(msg.header.stamp)
-        if self._schedule and self._stamp_ns >= self._due_ns():
+        if self._schedule and self._switch_due(self._stamp_ns):
             self._switch()
         if self.watchdog.feed():
             self.get_logger().warning("state is fresh again: commanding", throttle_duration_sec=1.0)
@@ -140,15 +142,15 @@ class ControllerNode(Node):
         """Post-set: the next sample uses the new law, target and gains (a regulator the
         schedule built before the run, or one built now: a few µs, no compilation); the
         status, stamped with that sample's state, goes out with its command."""
-        if "switch_origin_ns" in names:
-            self._origin_ns = values["switch_origin_ns"]
+        if "switches_armed" in names:
+            self._armed, self._counted = values["switches_armed"], 0
         if not set(names) & set(SETTINGS):
             return
         old_law = self.regulator.law
         prebuilt, self._prebuilt = self._prebuilt, None
         self.regulator = prebuilt if prebuilt is not None else regulator(values, self.robot)
         if values["law"] != old_law:
-            self.get_logger().info(f"law {old_law} -> {values['law']}")
+            self._log_later(f"law {old_law} -> {values['law']}")
         self._status_due = True
 
     def _publish_status(self, stamp_ns=None):
@@ -164,7 +166,9 @@ class ControllerNode(Node):
     def _init_switches(self, values):
         """The controller's entries of ``switches``, each with its regulator built (and warm) now."""
         self._status_due, self._prebuilt, self._stamp_ns = False, None, 0
-        self._origin_ns = values["switch_origin_ns"]
+        self._logs = [f"switch schedule: {values['switches'] or 'none'}"]  # the first line warms the logger
+        self.create_timer(1.0, self._flush_logs, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self._armed, self._counted = values["switches_armed"], 0
         try:
             entries = sw.of_node(sw.parse_schedule(values["switches"]), contract.CONTROLLER_NODE)
         except ValueError as exc:
@@ -181,22 +185,42 @@ class ControllerNode(Node):
                 raise ConfigError("parameters of " + self.get_fully_qualified_name(), "switches", reason)
             built = regulator(settings, self.robot)
             built.warm()
-            self._schedule.append((contract.sample_time_ns(e.sample(period), period), e, value, built))
+            self._schedule.append((e.sample(period), e, value, built))
 
-    def _due_ns(self):
-        """The stamp from which the next entry applies: k·T (lockstep), origin + k·T (realtime)."""
+    def _switch_due(self, stamp_ns: int) -> bool:
+        """Whether the next entry is due at this state: lockstep, its stamp is k·T, due from
+        k ≥ K; realtime, the states accepted since the switches were armed count the plant's
+        samples (a lost one is not counted, so an entry lands at K or after, never before)."""
         if self.lockstep:
-            return self._schedule[0][0]
-        return self._schedule[0][0] + self._origin_ns if self._origin_ns else 1 << 63
+            return stamp_ns >= contract.sample_time_ns(self._schedule[0][0], self.robot["sample_period_s"])
+        if not self._armed:
+            return False
+        self._counted += 1
+        return self._counted >= self._schedule[0][0]
 
     def _switch(self):
         """Apply the due entry to the state just accepted, through the node's own set (no service)."""
+        t0 = time.perf_counter()
         _, entry, value, built = self._schedule.pop(0)
         self._prebuilt = built
         result = self.set_parameters([Parameter(entry.name, value=value)])[0]
         if not result.successful:
             self._prebuilt = None
-            self.get_logger().error(f"switch {entry.text} refused: {result.reason}")
+            self._log_later(f"switch {entry.text} refused: {result.reason}")
+            return
+        where = f"state stamped {self._stamp_ns} ns" if self.lockstep else f"state {self._counted} since armed"
+        self._log_later(f"switch {entry.text} at the {where} ({1e3 * (time.perf_counter() - t0):.2f} ms)")
+
+    def _log_later(self, text: str) -> None:
+        """Log from the 1 Hz timer, not from the sample path: rclpy's logger finds its caller
+        with ``inspect`` (it reads source files: 0.2–0.4 ms a line, 27–50 ms the first time
+        from a callback, which stalled the 400 Hz loop past the plant's watchdog)."""
+        self._logs.append(text)
+
+    def _flush_logs(self) -> None:
+        logs, self._logs = self._logs, []
+        for text in logs:
+            self.get_logger().info(text)
 
 
 def main(args=None):

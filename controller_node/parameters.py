@@ -94,14 +94,11 @@ TABLE = Table(
             "at the first state stamped at or after T; empty: none",
         ),
         Param(
-            "switch_origin_ns",
-            "int",
-            0,
-            "realtime: the wall time of the run's sample 0 that the schedule's times count from "
-            "(0: not started, no entry applies); `rig run` sets it when it enables the drives",
-            units="ns",
-            min=0,
-            max=2**63 - 1,
+            "switches_armed",
+            "bool",
+            False,
+            "realtime: the drives are enabled: from now on each accepted state counts as one sample of the "
+            "schedule (no entry applies before); `rig run` sets it once it has enabled the drives",
             runtime=True,
             scope="run",
         ),

@@ -3,16 +3,22 @@
 VALUE is read as YAML (``he2``, ``2.5``, ``[45, 45, 90]``); integers are widened to
 doubles when the parameter holds doubles, so ``[45, 45, 90]`` sets a double array.
 A refused set prints the node's reason and exits 1.
+
+When a ``rig run`` serves the domain (rig/runtime/param_relay.py), the call goes through
+its node over a local socket: no rclpy, no DDS discovery (tens of ms instead of seconds,
+and no discovery burst in the running nodes); otherwise over the nodes' services.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 
 import yaml
 
 from rig.base.processes import apply_ros_env
+from rig.runtime import param_relay
 from rig.runtime.param import ParamClient
 
 
@@ -40,7 +46,46 @@ def register(sub) -> None:
     p.set_defaults(func=cmd_param)
 
 
+def _value(text: str):
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError:
+        return text
+
+
+def _print_value(value) -> None:
+    print(yaml.safe_dump(value, default_flow_style=True).strip().removesuffix("\n..."))
+
+
+def _via_relay(args):
+    """The exit code of the call through a run's relay, or None when no run serves the domain."""
+    domain = args.domain_id if args.domain_id is not None else int(os.environ.get("ROS_DOMAIN_ID", "0") or 0)
+    req = {"action": args.action, "node": args.node, "name": args.name}
+    if args.action == "set":
+        req["value"] = _value(args.value)
+    try:
+        answer = param_relay.request(domain, req, args.timeout)
+    except (OSError, ValueError):
+        return None
+    if answer is None or answer.get("fallback"):
+        return None
+    if "error" in answer:
+        print(f"rig param: {answer['error']}", file=sys.stderr)
+        return 2
+    if args.action == "get":
+        _print_value(answer["value"])
+        return 0
+    if answer["ok"]:
+        print(f"set {args.name} on {answer['target']}")
+        return 0
+    print(f"rig param: {answer['target']} refused {args.name}: {answer['reason']}", file=sys.stderr)
+    return 1
+
+
 def cmd_param(args) -> int:
+    code = _via_relay(args)
+    if code is not None:
+        return code
     import rclpy
 
     apply_ros_env(args.domain_id)
@@ -51,13 +96,9 @@ def cmd_param(args) -> int:
         client = ParamClient(node, args.node, args.timeout)
         try:
             if args.action == "get":
-                print(yaml.safe_dump(client.get(args.name), default_flow_style=True).strip().removesuffix("\n..."))
+                _print_value(client.get(args.name))
                 return 0
-            try:
-                value = yaml.safe_load(args.value)
-            except yaml.YAMLError:
-                value = args.value
-            ok, reason = client.set(args.name, value)
+            ok, reason = client.set(args.name, _value(args.value))
         except (TimeoutError, KeyError, ValueError) as exc:
             print(f"rig param: {exc.args[0] if exc.args else exc}", file=sys.stderr)
             return 2

@@ -28,6 +28,7 @@ from rig.bags import recorder_process as rec
 from rig.base import contract
 from rig.base.processes import Child, executable, ros_env, start, stop
 from rig.engines.monitor import GraphMonitor
+from rig.runtime.param_relay import Relay
 
 NODES = (contract.PLANT_NODE, contract.ESTIMATOR_NODE, contract.CONTROLLER_NODE)
 #: Time the run has, beyond 4× its simulated length, to reach its last sample [s].
@@ -231,18 +232,20 @@ def run_graph(plan: GraphPlan) -> dict:
 
 def _follow(plan: GraphPlan, graph: Started) -> dict:
     truth = TruthFollower(plan.robot, plan.n_samples)
-    with GraphMonitor(
-        graph.watched, plan.mode, plan.domain_id, {contract.TRUE_JOINT_STATES: truth}, observe_all=True
-    ) as monitor:
+    with (
+        GraphMonitor(
+            graph.watched, plan.mode, plan.domain_id, {contract.TRUE_JOINT_STATES: truth}, observe_all=True
+        ) as monitor,
+        Relay(monitor.node, plan.domain_id, NODES),
+    ):
         problem = monitor.wait_connected()
         if problem:
             return {"error": problem}
         if graph.recorder is not None:
             rec.wait_recorder_ready(graph.recorder.popen, received=not plan.lockstep, spin=monitor.spin_once)
-        origin_ns = time.time_ns()
         problem = monitor.enable_drives()
         if not problem and plan.switches and not plan.lockstep:
-            problem = monitor.set_switch_origin(origin_ns)
+            problem = monitor.arm_switches()
         if problem:
             return {"error": problem}
         budget_s = RUN_TIMEOUT_MARGIN_S + 4.0 * plan.n_samples * plan.robot["sample_period_s"]

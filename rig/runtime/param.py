@@ -9,6 +9,8 @@ doubles), :func:`from_parameter_value` reads one back. rclpy is imported when us
 
 from __future__ import annotations
 
+import time
+
 
 def _node_name(name: str) -> str:
     return name if name.startswith("/") else "/" + name
@@ -57,11 +59,13 @@ def from_parameter_value(pv):
 class ParamClient:
     """Parameter services of one remote node, through a local rclpy node."""
 
-    def __init__(self, node, target: str, timeout_s: float = 5.0, executor=None):
+    def __init__(self, node, target: str, timeout_s: float = 5.0, executor=None, spun_elsewhere: bool = False):
         from rcl_interfaces.srv import GetParameters, SetParameters
 
         self.node, self.target, self.timeout_s = node, _node_name(target), timeout_s
         self.executor = executor  # the one the node is spun by, if any (a node has one executor)
+        # spun_elsewhere: another thread spins the node (rig.runtime.param_relay): wait on the future only.
+        self.spun_elsewhere = spun_elsewhere
         self._get = node.create_client(GetParameters, f"{self.target}/get_parameters")
         self._set = node.create_client(SetParameters, f"{self.target}/set_parameters")
 
@@ -71,7 +75,11 @@ class ParamClient:
         if not client.wait_for_service(timeout_sec=self.timeout_s):
             raise TimeoutError(f"node {self.target} not found (no {client.srv_name} within {self.timeout_s:g} s)")
         future = client.call_async(request)
-        if self.executor is not None:
+        if self.spun_elsewhere:
+            deadline = time.monotonic() + self.timeout_s
+            while not future.done() and time.monotonic() < deadline:
+                time.sleep(0.002)
+        elif self.executor is not None:
             self.executor.spin_until_future_complete(future, timeout_sec=self.timeout_s)
         else:
             rclpy.spin_until_future_complete(self.node, future, timeout_sec=self.timeout_s)
