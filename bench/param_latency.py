@@ -57,7 +57,8 @@ def main() -> int:
     try:
         deadline = time.monotonic() + 60
         while True:
-            _, done = timed(["param", *d, "--timeout", "2", "get", "robot_sim_node", "enabled"])
+            time.sleep(0.5)
+            _, done = timed(["param", *d, "get", "robot_sim_node", "enabled"])
             if done.returncode == 0 and done.stdout.strip() == "true":
                 break
             if time.monotonic() > deadline or run.poll() is not None:

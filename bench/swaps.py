@@ -32,6 +32,7 @@ sys.path.insert(0, str(REPO))
 from rig.bags import open_bag  # noqa: E402
 from rig.base import contract  # noqa: E402
 from rig.base.processes import pick_domain_id  # noqa: E402
+from rig.runtime import param_relay  # noqa: E402
 
 LAWS = ("pd", "he2", "pd", "he1")
 
@@ -57,6 +58,29 @@ def zero_stretches(bag_dir: Path, period_s: float) -> list:
     return out
 
 
+def wait_started(rig: list, domain: int, run, timeout_s: float = 60.0) -> None:
+    """Until the run's drives are enabled, asked through its relay only (a DDS call from a
+    fresh process is what stalls the graph: it must not be what the bench measures). A rig
+    without the relay (before issue 14): no socket within 20 s, then a fixed 8 s more."""
+    deadline = time.monotonic() + timeout_s
+    no_relay_after = time.monotonic() + 20.0
+    while time.monotonic() < deadline and run.poll() is None:
+        if time.monotonic() > no_relay_after and not param_relay.socket_path(domain).exists():
+            time.sleep(8.0)
+            return
+        if param_relay.socket_path(domain).exists():
+            done = subprocess.run(
+                [*rig, "param", "--domain-id", str(domain), "get", "robot_sim_node", "enabled"],
+                capture_output=True,
+                text=True,
+                check=False,
+            )
+            if done.stdout.strip() == "true":
+                return
+        time.sleep(0.1)
+    raise RuntimeError("the run did not start")
+
+
 def p95(values) -> float:
     return float(np.percentile(values, 95)) if values else float("nan")
 
@@ -65,8 +89,9 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--duration", type=float, default=10.0)
     ap.add_argument("--every", type=float, default=2.0, help="seconds between swaps")
-    ap.add_argument("--first", type=float, default=4.0, help="seconds after the start of rig run of the first swap")
+    ap.add_argument("--first", type=float, default=1.0, help="seconds after the drives are enabled of the first swap")
     ap.add_argument("--window", type=float, default=1.0, help="a trip within this many s after a swap is its")
+    ap.add_argument("--param-timeout", type=float, default=5.0, help="rig param's --timeout")
     ap.add_argument("--json", type=Path, default=None)
     args = ap.parse_args()
     domain = pick_domain_id()
@@ -81,13 +106,25 @@ def main() -> int:
         )
         t_start = time.monotonic()
         calls, issued, failures = [], [], []
+        wait_started(rig, domain, run)
         time.sleep(args.first)
-        for i, law in enumerate(LAWS):
+        for law in LAWS:
             if run.poll() is not None:
                 break
             t0 = time.monotonic()
             done = subprocess.run(
-                [*rig, "param", "--domain-id", str(domain), "set", "controller_node", "law", law],
+                [
+                    *rig,
+                    "param",
+                    "--domain-id",
+                    str(domain),
+                    "--timeout",
+                    str(args.param_timeout),
+                    "set",
+                    "controller_node",
+                    "law",
+                    law,
+                ],
                 capture_output=True,
                 text=True,
                 check=False,
@@ -95,7 +132,7 @@ def main() -> int:
             calls.append(time.monotonic() - t0)
             failures += [done.stderr.strip()] if done.returncode else []
             issued.append(t0 - t_start)
-            time.sleep(max(0.0, args.first + (i + 1) * args.every - (time.monotonic() - t_start)))
+            time.sleep(max(0.0, args.every - (time.monotonic() - t0)))
         out, err = run.communicate(timeout=120)
         if run.returncode != 0:
             print(err, file=sys.stderr)

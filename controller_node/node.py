@@ -22,6 +22,7 @@ over; it commands again at the next fresh state. /diagnostics ~1 Hz.
 """
 
 import json
+import struct
 import sys
 import time
 
@@ -142,8 +143,6 @@ class ControllerNode(Node):
         """Post-set: the next sample uses the new law, target and gains (a regulator the
         schedule built before the run, or one built now: a few µs, no compilation); the
         status, stamped with that sample's state, goes out with its command."""
-        if "switches_armed" in names:
-            self._armed, self._counted = values["switches_armed"], 0
         if not set(names) & set(SETTINGS):
             return
         old_law = self.regulator.law
@@ -168,7 +167,7 @@ class ControllerNode(Node):
         self._status_due, self._prebuilt, self._stamp_ns = False, None, 0
         self._logs = [f"switch schedule: {values['switches'] or 'none'}"]  # the first line warms the logger
         self.create_timer(1.0, self._flush_logs, clock=Clock(clock_type=ClockType.STEADY_TIME))
-        self._armed, self._counted = values["switches_armed"], 0
+        self._plant_k = -1
         try:
             entries = sw.of_node(sw.parse_schedule(values["switches"]), contract.CONTROLLER_NODE)
         except ValueError as exc:
@@ -186,17 +185,27 @@ class ControllerNode(Node):
             built = regulator(settings, self.robot)
             built.warm()
             self._schedule.append((e.sample(period), e, value, built))
+        if self._schedule and not self.lockstep:
+            # Realtime: the estimate has a wall stamp; the plant's sample counter is the
+            # stamp k·T of its truth topic, read raw (8 bytes of the header, no decoding).
+            self.create_subscription(
+                JointState,
+                contract.TRUE_JOINT_STATES,
+                self._on_plant_sample,
+                contract.rig_qos(contract.QOS_DEPTH),
+                raw=True,
+            )
+
+    def _on_plant_sample(self, data: bytes) -> None:
+        sec, nanosec = struct.unpack_from("<iI", data, 4)  # CDR: 4-byte encapsulation, then header.stamp
+        self._plant_k = round((sec * 1_000_000_000 + nanosec) / (self.robot["sample_period_s"] * 1e9))
 
     def _switch_due(self, stamp_ns: int) -> bool:
         """Whether the next entry is due at this state: lockstep, its stamp is k·T, due from
-        k ≥ K; realtime, the states accepted since the switches were armed count the plant's
-        samples (a lost one is not counted, so an entry lands at K or after, never before)."""
+        k ≥ K; realtime, once the plant has published sample K (its truth stamped K·T)."""
         if self.lockstep:
             return stamp_ns >= contract.sample_time_ns(self._schedule[0][0], self.robot["sample_period_s"])
-        if not self._armed:
-            return False
-        self._counted += 1
-        return self._counted >= self._schedule[0][0]
+        return self._plant_k >= self._schedule[0][0]
 
     def _switch(self):
         """Apply the due entry to the state just accepted, through the node's own set (no service)."""
@@ -208,7 +217,7 @@ class ControllerNode(Node):
             self._prebuilt = None
             self._log_later(f"switch {entry.text} refused: {result.reason}")
             return
-        where = f"state stamped {self._stamp_ns} ns" if self.lockstep else f"state {self._counted} since armed"
+        where = f"state stamped {self._stamp_ns} ns" if self.lockstep else f"plant's sample {self._plant_k}"
         self._log_later(f"switch {entry.text} at the {where} ({1e3 * (time.perf_counter() - t0):.2f} ms)")
 
     def _log_later(self, text: str) -> None:

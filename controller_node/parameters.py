@@ -93,15 +93,6 @@ TABLE = Table(
             "switch schedule: `T:NAME=VALUE` entries joined by `;` (rig/base/switches.py), each applied "
             "at the first state stamped at or after T; empty: none",
         ),
-        Param(
-            "switches_armed",
-            "bool",
-            False,
-            "realtime: the drives are enabled: from now on each accepted state counts as one sample of the "
-            "schedule (no entry applies before); `rig run` sets it once it has enabled the drives",
-            runtime=True,
-            scope="run",
-        ),
         *COMMON_LAST,
     ),
 )

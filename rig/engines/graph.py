@@ -244,8 +244,6 @@ def _follow(plan: GraphPlan, graph: Started) -> dict:
         if graph.recorder is not None:
             rec.wait_recorder_ready(graph.recorder.popen, received=not plan.lockstep, spin=monitor.spin_once)
         problem = monitor.enable_drives()
-        if not problem and plan.switches and not plan.lockstep:
-            problem = monitor.arm_switches()
         if problem:
             return {"error": problem}
         budget_s = RUN_TIMEOUT_MARGIN_S + 4.0 * plan.n_samples * plan.robot["sample_period_s"]

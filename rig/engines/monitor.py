@@ -179,10 +179,3 @@ class GraphMonitor:
         """Set the plant's ``enabled`` parameter; None, or the plant's reason for refusing."""
         ok, reason = ParamClient(self.node, contract.PLANT_NODE, ENABLE_TIMEOUT_S, self.executor).set("enabled", True)
         return None if ok else f"the plant refused to enable its drives: {reason}"
-
-    def arm_switches(self):
-        """Realtime: tell the controller the drives are enabled (its schedule counts samples from
-        now: controller_node ``switches_armed``); None or its reason for refusing."""
-        client = ParamClient(self.node, contract.CONTROLLER_NODE, ENABLE_TIMEOUT_S, self.executor)
-        ok, reason = client.set("switches_armed", True)
-        return None if ok else f"the controller refused to arm its switches: {reason}"

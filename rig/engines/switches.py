@@ -6,7 +6,7 @@ checks every entry against what the node would do with it, so that a bad schedul
 one-line :class:`rig.base.errors.ConfigError` (exit 2) and never a refused set mid-run:
 
 - the node and parameter exist (its table, ``<node>/parameters.py``), settable at runtime
-  and not one ``rig run`` sets itself (``enabled``, ``switches_armed``);
+  and not one ``rig run`` sets itself (``enabled``);
 - the value has the parameter's ROS type and range (:meth:`rig.base.params.Param.reason`),
   and the controller's settings in force after it pass :func:`controller_node.settings.check`
   (a target outside the joint travel, say), entry after entry;
@@ -22,7 +22,7 @@ from rig.base.errors import ConfigError
 from rig.engines.experiment import CONTROLLER, PLANT, TABLES, _node_parameters, check
 
 #: Runtime parameters a schedule may not set (``rig run`` sets them for the run).
-RUN_OWNED = {(PLANT, "enabled"), (CONTROLLER, "switches_armed")}
+RUN_OWNED = {(PLANT, "enabled")}
 
 
 def _refuse(entry, problem: str):
