@@ -176,8 +176,7 @@ class ControllerNode(Node):
         settings, self._schedule = dict(values), []
         for e in entries:
             row = TABLE.get(e.name)
-            value = [float(v) for v in e.value] if row and row.type == "double_array" else e.value
-            value = float(value) if row and row.type == "double" else value
+            value = sw.typed(e.value, row.type if row else None)
             settings[e.name] = value
             reason = check(settings, self.robot) if row and e.name in SETTINGS else f"{e.name}: not a setting"
             if reason:

@@ -129,7 +129,9 @@ class RobotSimNode(Node):
         first command (so no sample goes without one); a topic the schedule subscribed at
         start becomes it at once, with the latest command it already holds."""
         topic = topic if topic.startswith("/") else "/" + topic
-        if topic in self._standby:
+        if topic == self._active:
+            self._pending = None
+        elif topic in self._standby:
             self._activate(topic)
             latest = self._standby_msg.pop(topic, None)
             if latest is not None:
@@ -173,7 +175,7 @@ class RobotSimNode(Node):
         self._schedule = []
         for e in entries:
             row = TABLE.get(e.name)
-            value = [float(v) for v in e.value] if row is not None and row.type == "double_array" else e.value
+            value = sw.typed(e.value, row.type if row is not None else None)
             if e.name == "command_topic":
                 value = value if value.startswith("/") else "/" + value
                 self._standby[value] = self._command_subscription(value)

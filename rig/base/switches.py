@@ -49,6 +49,16 @@ class Switch:
         return self.name if self.node == CONTROLLER else f"{self.node}.{self.name}"
 
 
+def typed(value, param_type: str | None):
+    """``value`` (as YAML read it) typed as a parameter of ``param_type`` (``rig.base.params.TYPES``)
+    takes it: numbers of a double array as floats (``[10, 20, 30]``), an integer for a double."""
+    if param_type == "double_array" and isinstance(value, list):
+        return [float(v) if isinstance(v, int) and not isinstance(v, bool) else v for v in value]
+    if param_type == "double" and isinstance(value, int) and not isinstance(value, bool):
+        return float(value)
+    return value
+
+
 def sample_of(t_s: float, period_s: float) -> int:
     """k = ⌈t_s / T⌉ (to :data:`TIME_TOL_S`): the first sample whose time k·T is at or after t_s."""
     return max(0, math.ceil(t_s / period_s - TIME_TOL_S / period_s))

@@ -48,6 +48,7 @@ from encoder_node.estimator import BackwardDifference
 from rig.analysis import metrics
 from rig.base import contract
 from rig.base.jit import JIT
+from rig.base.switches import typed
 from rig.engines.closed_loop import run_loop
 from rig.engines.experiment import CONTROLLER, TABLES, load_experiment, prepare
 from robot_sim_node.dynamics import build_model
@@ -312,8 +313,7 @@ def _segments(exp, switches) -> list:
     robot, period_s = exp.robot, exp.robot["sample_period_s"]
     values, out = dict(exp.controller), [(0, regulator(exp.controller, robot), None)]
     for e in switches:
-        row = TABLES[CONTROLLER][e.name]
-        values[e.name] = [float(v) for v in e.value] if row.type == "double_array" else e.value
+        values[e.name] = typed(e.value, TABLES[CONTROLLER][e.name].type)
         k = e.sample(period_s)
         status = {**describe(values), "stamp_ns": contract.sample_time_ns(k, period_s)}
         out.append((k, regulator(values, robot), status))

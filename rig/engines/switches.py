@@ -67,11 +67,7 @@ def _check_value(entry, robot: dict, controller: dict) -> None:
         _refuse(entry, f"{entry.node} has no parameter {entry.name!r} (docs/parameters.md lists them)")
     if not row.runtime or (entry.node, entry.name) in RUN_OWNED:
         _refuse(entry, f"{entry.node}.{entry.name} cannot be switched during a run")
-    value = (
-        [float(v) for v in entry.value] if row.type == "double_array" and isinstance(entry.value, list) else entry.value
-    )
-    if row.type == "double" and isinstance(value, int) and not isinstance(value, bool):
-        value = float(value)
+    value = sw.typed(entry.value, row.type)
     reason = row.reason(value, robot)
     if reason is None and entry.node == CONTROLLER:
         controller[entry.name] = value

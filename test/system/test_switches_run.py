@@ -18,6 +18,7 @@ import pytest
 from rig.bags import open_bag
 from rig.base import contract
 from rig.base import switches as sw
+from rig.runtime import param_relay
 
 from helpers import BUAP, popen, rig, rig_command, ros_env, wait_for
 
@@ -88,6 +89,8 @@ def test_a_rig_param_swap_during_a_realtime_run_does_not_trip_the_watchdog(tmp_p
     d = ["--domain-id", str(domain_id)]
     run = popen(rig_command("run", "--json", "--duration", "3", "--bag", str(tmp_path / "bag"), *d), env)
     try:
+        # Through the run's relay only: a DDS call of a fresh process is the discovery burst this avoids.
+        wait_for(param_relay.socket_path(domain_id).exists, 60.0, what="the run's relay")
         wait_for(
             lambda: rig("param", *d, "get", "robot_sim_node", "enabled", env=env).stdout.strip() == "true",
             60.0,
@@ -106,3 +109,32 @@ def test_a_rig_param_swap_during_a_realtime_run_does_not_trip_the_watchdog(tmp_p
     (at,) = switch_samples(summary)
     trips = [k for k in zero_torque_starts(tmp_path / "bag") if abs(k - at) <= NEAR_SAMPLES]
     assert trips == [], f"watchdog trips at samples {trips} near the swap at sample {at}"
+
+
+def applied_after(bag_dir, k: int) -> np.ndarray:
+    """The applied torques [N·m] of truth samples k+1 … (each the torque over the period before it)."""
+    rows = [
+        (contract.stamp_to_ns(m.data.header.stamp), list(m.data.effort))
+        for m in open_bag(bag_dir).messages([contract.TRUE_JOINT_STATES], decode=True)
+    ]
+    return np.array([e for s, e in rows if round(s / (T * 1e9)) > k])
+
+
+def test_a_scheduled_command_topic_switch_hands_the_arm_to_a_second_controller(graph, tmp_path, domain_id):
+    # A second controller (PD, in namespace /ctrl_b) answers every state from the start; at
+    # 0.5 s the plant takes its commands instead: make before break, no sample without one.
+    graph.start_node(contract.CONTROLLER_NODE, "-r", "__ns:=/ctrl_b", "-p", "law:=pd", name="ctrl_b")
+    topic = "/ctrl_b/controller_node/torque_command"
+    at = sw.sample_of(0.5, T)
+    summary = run_json(
+        "--bag", str(tmp_path / "bag"), "--duration", "1.5", "--domain-id", str(domain_id),
+        "--switch", f"0.5:robot_sim_node.command_topic={topic}",
+    )  # fmt: skip
+    assert summary["switches"][0]["requested_sample"] == at
+    trips = [k for k in zero_torque_starts(tmp_path / "bag") if abs(k - at) <= NEAR_SAMPLES]
+    assert trips == [], f"watchdog trips at samples {trips} near the switch at sample {at}"
+    # After the switch the arm is driven by PD's commands: the applied torques are the
+    # second controller's, recorded on its own topic.
+    ctrl_b = [tuple(m.data.data) for m in open_bag(tmp_path / "bag").messages([topic], decode=True)]
+    applied = applied_after(tmp_path / "bag", at + NEAR_SAMPLES)
+    assert len(applied) and all(tuple(a) in set(ctrl_b) for a in applied[:-1])
