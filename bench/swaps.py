@@ -64,6 +64,7 @@ def wait_started(rig: list, domain: int, run, timeout_s: float = 60.0) -> None:
     without the relay (before issue 14): no socket within 20 s, then a fixed 8 s more."""
     deadline = time.monotonic() + timeout_s
     no_relay_after = time.monotonic() + 20.0
+    last = None
     while time.monotonic() < deadline and run.poll() is None:
         if time.monotonic() > no_relay_after and not param_relay.socket_path(domain).exists():
             time.sleep(8.0)
@@ -77,8 +78,9 @@ def wait_started(rig: list, domain: int, run, timeout_s: float = 60.0) -> None:
             )
             if done.stdout.strip() == "true":
                 return
+            last = (done.returncode, done.stdout.strip(), done.stderr.strip())
         time.sleep(0.1)
-    raise RuntimeError("the run did not start")
+    raise RuntimeError(f"the run did not start (last rig param get: {last}; rig run: {run.poll()})")
 
 
 def p95(values) -> float:

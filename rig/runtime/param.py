@@ -4,12 +4,13 @@
 rclpy node (``rig param``, the graph monitor and the tests use it). Values go over the
 wire as rcl_interfaces/ParameterValue: :func:`to_parameter_value` shapes a Python value
 like the parameter it replaces (integers widened to doubles when the parameter holds
-doubles), :func:`from_parameter_value` reads one back. rclpy is imported when used.
+doubles), :func:`from_parameter_value` reads one back. :func:`exchange` is the one
+get / set conversation (a generator of service calls), which ParamClient drives by
+blocking calls and ``rig run``'s relay (rig/runtime/param_relay.py) from its executor's
+thread without blocking. rclpy is imported when used.
 """
 
 from __future__ import annotations
-
-import time
 
 
 def _node_name(name: str) -> str:
@@ -56,18 +57,38 @@ def from_parameter_value(pv):
     return list(value) if hasattr(value, "tolist") or isinstance(value, (tuple, list)) else value
 
 
+def exchange(client, action: str, name: str, value=None):
+    """The service calls of one get or set, as a generator: it yields (service client, request)
+    and is sent each response; it returns ``{"value": …}`` (get), ``{"ok", "reason", "target"}``
+    (set) or ``{"error": reason}``. A set first gets the parameter, to shape the value like it."""
+    from rcl_interfaces.msg import Parameter, ParameterType
+    from rcl_interfaces.srv import GetParameters, SetParameters
+
+    values = (yield client.get_service, GetParameters.Request(names=[name])).values
+    known = bool(values) and values[0].type != ParameterType.PARAMETER_NOT_SET
+    if action == "get":
+        if not known:
+            return {"error": f"node {client.target} has no parameter {name!r}"}
+        return {"value": from_parameter_value(values[0])}
+    try:
+        pv = to_parameter_value(value, values[0] if known else None)
+    except ValueError as exc:
+        return {"error": str(exc)}
+    request = SetParameters.Request(parameters=[Parameter(name=name, value=pv)])
+    result = (yield client.set_service, request).results[0]
+    return {"ok": result.successful, "reason": result.reason, "target": client.target}
+
+
 class ParamClient:
     """Parameter services of one remote node, through a local rclpy node."""
 
-    def __init__(self, node, target: str, timeout_s: float = 5.0, executor=None, spun_elsewhere: bool = False):
+    def __init__(self, node, target: str, timeout_s: float = 5.0, executor=None):
         from rcl_interfaces.srv import GetParameters, SetParameters
 
         self.node, self.target, self.timeout_s = node, _node_name(target), timeout_s
         self.executor = executor  # the one the node is spun by, if any (a node has one executor)
-        # spun_elsewhere: another thread spins the node (rig.runtime.param_relay): wait on the future only.
-        self.spun_elsewhere = spun_elsewhere
-        self._get = node.create_client(GetParameters, f"{self.target}/get_parameters")
-        self._set = node.create_client(SetParameters, f"{self.target}/set_parameters")
+        self.get_service = node.create_client(GetParameters, f"{self.target}/get_parameters")
+        self.set_service = node.create_client(SetParameters, f"{self.target}/set_parameters")
 
     def _call(self, client, request):
         import rclpy
@@ -75,11 +96,7 @@ class ParamClient:
         if not client.wait_for_service(timeout_sec=self.timeout_s):
             raise TimeoutError(f"node {self.target} not found (no {client.srv_name} within {self.timeout_s:g} s)")
         future = client.call_async(request)
-        if self.spun_elsewhere:
-            deadline = time.monotonic() + self.timeout_s
-            while not future.done() and time.monotonic() < deadline:
-                time.sleep(0.002)
-        elif self.executor is not None:
+        if self.executor is not None:
             self.executor.spin_until_future_complete(future, timeout_sec=self.timeout_s)
         else:
             rclpy.spin_until_future_complete(self.node, future, timeout_sec=self.timeout_s)
@@ -87,27 +104,24 @@ class ParamClient:
             raise TimeoutError(f"node {self.target} did not answer within {self.timeout_s:g} s")
         return future.result()
 
-    def get_raw(self, name: str):
-        from rcl_interfaces.msg import ParameterType
-        from rcl_interfaces.srv import GetParameters
-
-        values = self._call(self._get, GetParameters.Request(names=[name])).values
-        if not values or values[0].type == ParameterType.PARAMETER_NOT_SET:
-            raise KeyError(f"node {self.target} has no parameter {name!r}")
-        return values[0]
+    def _run(self, action: str, name: str, value=None) -> dict:
+        steps = exchange(self, action, name, value)
+        try:
+            step = next(steps)
+            while True:
+                step = steps.send(self._call(*step))
+        except StopIteration as done:
+            return done.value
 
     def get(self, name: str):
-        return from_parameter_value(self.get_raw(name))
+        answer = self._run("get", name)
+        if "error" in answer:
+            raise KeyError(answer["error"])
+        return answer["value"]
 
     def set(self, name: str, value):
-        """Set one parameter; returns (successful, reason)."""
-        from rcl_interfaces.msg import Parameter
-        from rcl_interfaces.srv import SetParameters
-
-        try:
-            like = self.get_raw(name)
-        except KeyError:
-            like = None
-        request = SetParameters.Request(parameters=[Parameter(name=name, value=to_parameter_value(value, like))])
-        result = self._call(self._set, request).results[0]
-        return result.successful, result.reason
+        """Set one parameter; returns (successful, reason). ValueError for a value it cannot send."""
+        answer = self._run("set", name, value)
+        if "error" in answer:
+            raise ValueError(answer["error"])
+        return answer["ok"], answer["reason"]
