@@ -47,12 +47,17 @@ def stats(values: list) -> dict:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--calls", type=int, default=20)
+    ap.add_argument("--run-s", type=float, default=120.0, help="length of the rig run the calls go to [s]")
+    ap.add_argument("--timeout", type=float, default=5.0, help="rig param's --timeout [s]")
     ap.add_argument("--json", type=Path, default=None)
     args = ap.parse_args()
     domain = pick_domain_id()
-    d = ["--domain-id", str(domain)]
+    on_domain = ["--domain-id", str(domain)]
+    d = [*on_domain, "--timeout", str(args.timeout)]
     run = subprocess.Popen(
-        [*RIG, "run", "--duration", "120", "--no-record", *d], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE
+        [*RIG, "run", "--duration", str(args.run_s), "--no-record", *on_domain],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
     )
     try:
         deadline = time.monotonic() + 60
