@@ -30,17 +30,25 @@ COMMAND_MODULES = (
 )
 
 
-def build_parser() -> argparse.ArgumentParser:
+#: Commands whose parser alone is built when they are the one run: ``rig param`` answers
+#: through a run's relay in tens of ms, which importing every command (numba: ~0.5 s) would undo.
+SOLO_COMMANDS = {"param": "rig.cli.param"}
+
+
+def build_parser(only: str | None = None) -> argparse.ArgumentParser:
+    """The parser of every command, or of the module ``only`` alone."""
     parser = argparse.ArgumentParser(prog="rig", description="Run, record and analyse the emulated dd_rig.")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
     for name in COMMAND_MODULES:
-        importlib.import_module(name).register(sub)
+        if only is None or name == only:
+            importlib.import_module(name).register(sub)
     return parser
 
 
 def main(argv=None) -> int:
-    args = build_parser().parse_args(argv)
+    argv = sys.argv[1:] if argv is None else list(argv)
+    args = build_parser(SOLO_COMMANDS.get(argv[0]) if argv else None).parse_args(argv)
     try:
         code = args.func(args)
     except RigError as exc:  # a malformed config, bag, spec …: one line, exit 2

@@ -3,6 +3,8 @@ the service calls made by the relay's pump (the run's executor thread in rig run
 
 import os
 import queue
+import subprocess
+import sys
 import threading
 
 from rcl_interfaces.msg import ParameterType, SetParametersResult
@@ -11,7 +13,7 @@ from rcl_interfaces.srv import GetParameters, SetParameters
 from rig.runtime import param_relay
 from rig.runtime.param import to_parameter_value
 
-from helpers import rig
+from helpers import REPO, rig
 
 
 class Done:
@@ -122,3 +124,14 @@ def test_a_stale_socket_is_replaced():
     with Pumped(98762):
         assert ask(98762, action="get", node="controller_node", name="law")["value"] == "he1"
     assert not path.exists()
+
+
+def test_rig_param_imports_neither_numba_nor_rclpy_before_it_needs_them():
+    code = (
+        "import sys\n"
+        "from rig.cli import main\n"
+        "try:\n    main(['param', '--help'])\nexcept SystemExit:\n    pass\n"
+        "print(sorted(m for m in ('numba', 'rclpy', 'rig.engines.launcher') if m in sys.modules))"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, cwd=REPO)
+    assert done.stdout.strip().splitlines()[-1] == "[]", done.stdout + done.stderr
