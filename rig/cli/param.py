@@ -65,8 +65,9 @@ def _via_relay(args):
         req["value"] = _value(args.value)
     try:
         answer = param_relay.request(domain, req, args.timeout)
-    except (OSError, ValueError):
-        return None
+    except (OSError, ValueError) as exc:  # a run serves the domain but did not answer: say so
+        print(f"rig param: the relay of the run on domain {domain} did not answer: {exc}", file=sys.stderr)
+        return 2
     if answer is None or answer.get("fallback"):
         return None
     if "error" in answer:

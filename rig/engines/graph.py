@@ -236,12 +236,11 @@ def _follow(plan: GraphPlan, graph: Started) -> dict:
         GraphMonitor(
             graph.watched, plan.mode, plan.domain_id, {contract.TRUE_JOINT_STATES: truth}, observe_all=True
         ) as monitor,
-        Relay(monitor.node, plan.domain_id, NODES) as relay,
+        Relay(plan.domain_id, NODES),
     ):
         problem = monitor.wait_connected()
         if problem:
             return {"error": problem}
-        relay.connect()
         if graph.recorder is not None:
             rec.wait_recorder_ready(graph.recorder.popen, received=not plan.lockstep, spin=monitor.spin_once)
         problem = monitor.enable_drives()

@@ -6,36 +6,32 @@ service it discovers the whole graph (every participant, every endpoint), which 
 work on its executor thread — at 400 Hz that stalled the loop long enough to trip the
 plant's watchdog (issue 14; ``bench/swaps.py``). ``ros2 param`` has the same cost, and
 the ros2 daemon (a long-lived process that already knows the graph, reached over a local
-XML-RPC socket) is ros2cli's answer to it. ``rig run`` already holds a node that knows
-its graph (the monitor), so it serves parameter requests over a Unix socket,
-:func:`socket_path` of the domain id: one JSON line in, one out.
+XML-RPC socket) is ros2cli's answer to it. ``rig run`` does the same: for the life of
+the run, :class:`Relay` is one more participant, started with the run (its discovery
+happens before the drives are enabled, once), that serves parameter requests over a Unix
+socket, :func:`socket_path` of the domain id: one JSON line in, one out.
 
-:class:`Relay` (the server) keeps one :class:`rig.runtime.param.ParamClient` per node
-of the graph, created once the graph is connected (their service clients are discovered
-once, before the run, not per call); its socket thread queues each request and a timer
-on the node (the run's executor thread) makes the service calls and hands back the
-answers. :func:`request` (the client, ``rig param``) is
-pure Python: no rclpy import, no discovery; it returns None when no run serves the
-domain, and ``rig param`` then goes over DDS as before.
+The relay's thread owns everything rclpy of it: its own context, node and executor, and
+one :class:`rig.runtime.param.ParamClient` per node of the graph (service clients
+discovered once, not per call), so a request is two plain service calls of a few ms.
+:func:`request` (the client, ``rig param``) is pure Python: no rclpy import, no
+discovery; it returns None when no run serves the domain, and ``rig param`` then goes
+over DDS as before.
 """
 
 from __future__ import annotations
 
 import json
 import os
-import queue
 import socket
 import tempfile
 import threading
-import time
 from pathlib import Path
-
-from rig.runtime.param import exchange
 
 #: How long a relay request may take before ``rig param`` reports it [s] (the node's own timeout applies inside).
 CONNECT_TIMEOUT_S = 0.5
-#: Period of the relay's timer on the run's node, which starts and completes the service calls [s].
-PUMP_PERIOD_S = 0.005
+#: How often the relay's thread looks whether it is to stop [s].
+POLL_S = 0.2
 
 
 def socket_path(domain_id: int) -> Path:
@@ -54,7 +50,7 @@ def request(domain_id: int, message: dict, timeout_s: float):
             s.connect(str(path))
         except OSError:
             return None  # a stale socket of a run that ended without removing it
-        s.settimeout(timeout_s + CONNECT_TIMEOUT_S)
+        s.settimeout(4 * timeout_s + CONNECT_TIMEOUT_S)  # a set: get + set, each wait and call
         s.sendall(json.dumps(message).encode() + b"\n")
         data = b""
         while not data.endswith(b"\n"):
@@ -66,35 +62,17 @@ def request(domain_id: int, message: dict, timeout_s: float):
 
 
 class Relay:
-    """Serve ``{"action": "get"|"set", "node", "name"[, "value"]}`` for ``nodes`` through ``node``.
+    """Serve ``{"action": "get"|"set", "node", "name"[, "value"]}`` for ``nodes`` on ``domain_id``.
 
-    ``node`` must be spun by another thread for the whole life of the relay (``rig run``'s
-    monitor is). A context manager: the socket is removed on exit.
+    A context manager: the thread, its participant and the socket live until exit. The
+    environment (ROS_DOMAIN_ID, localhost-only discovery) must be set before it starts.
     """
 
-    def __init__(self, node, domain_id: int, nodes, timeout_s: float = 5.0):
-        self.node, self.nodes = node, tuple(nodes)
-        self.path = socket_path(domain_id)
-        self.timeout_s = timeout_s
+    def __init__(self, domain_id: int, nodes, timeout_s: float = 5.0):
+        self.path, self.nodes, self.timeout_s = socket_path(domain_id), tuple(nodes), timeout_s
         self.clients = {}
-        self._ready = threading.Event()
         self._server = self._thread = None
-
-    def connect(self) -> None:
-        """Create the parameter clients and the relay's timer, from the thread that spins the
-        node, once the graph is connected (every rclpy call of the relay runs on that thread:
-        its timer starts each request's service calls and picks up their responses, so no
-        call blocks the executor and none comes from another thread). A request that comes
-        before waits for this."""
-        from rclpy.clock import Clock, ClockType
-
-        from rig.runtime.param import ParamClient
-
-        for name in self.nodes:
-            self.clients["/" + name.lstrip("/")] = ParamClient(self.node, name, self.timeout_s)
-        self._jobs, self._active = queue.SimpleQueue(), []
-        self.node.create_timer(PUMP_PERIOD_S, self._pump, clock=Clock(clock_type=ClockType.STEADY_TIME))
-        self._ready.set()
+        self._stop = threading.Event()
 
     def __enter__(self):
         if self.path.exists():
@@ -104,26 +82,53 @@ class Relay:
         self._server = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
         self._server.bind(str(self.path))
         self._server.listen(8)
-        self._thread = threading.Thread(target=self._serve, name="rig-param-relay", daemon=True)
+        self._server.settimeout(POLL_S)
+        self._thread = threading.Thread(target=self._run, name="rig-param-relay", daemon=True)
         self._thread.start()
         return self
 
     def __exit__(self, *exc):
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=self.timeout_s + 2 * POLL_S)
         if self._server is not None:
             self._server.close()
             self.path.unlink(missing_ok=True)
             self._server = None
 
+    def _run(self):
+        """The relay's thread: its rclpy context and node, then the socket's requests, one by one."""
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+
+        from rig.runtime.param import ParamClient
+
+        context = rclpy.Context()
+        rclpy.init(context=context)
+        node = rclpy.create_node("rig_param_relay", context=context)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        try:
+            for name in self.nodes:
+                self.clients["/" + name.lstrip("/")] = ParamClient(node, name, self.timeout_s, executor)
+            self._serve()
+        finally:
+            executor.shutdown()
+            node.destroy_node()
+            rclpy.shutdown(context=context)
+
     def _serve(self):
-        while self._server is not None:
+        while not self._stop.is_set():
             try:
                 conn, _ = self._server.accept()
+            except TimeoutError:
+                continue
             except OSError:
                 return
             with conn:
+                conn.settimeout(self.timeout_s)
                 try:
-                    line = conn.makefile("rb").readline()
-                    answer = self.answer(json.loads(line))
+                    answer = self.answer(json.loads(conn.makefile("rb").readline()))
                 except (ValueError, OSError) as exc:
                     answer = {"error": f"bad request: {exc}"}
                 try:
@@ -132,68 +137,17 @@ class Relay:
                     pass
 
     def answer(self, req: dict) -> dict:
-        """The answer to one request (also what the tests call directly)."""
-        if not self._ready.wait(self.timeout_s):
-            return {"error": f"the run's graph is not connected yet (waited {self.timeout_s:g} s)"}
+        """The answer to one request (on the relay's thread; the tests call it with fake clients)."""
         client = self.clients.get("/" + str(req.get("node", "")).lstrip("/"))
         if client is None:
             return {"fallback": True}
-        if req.get("action") not in ("get", "set") or not isinstance(req.get("name"), str):
-            return {"error": f"bad request {req!r}"}
-        job = _Job(client, exchange(client, req["action"], req["name"], req.get("value")), self.timeout_s)
-        self._jobs.put(job)
-        if not job.done.wait(self.timeout_s + 1.0):
-            return {"error": f"node {client.target} did not answer within {self.timeout_s:g} s"}
-        return job.answer
-
-    def _pump(self) -> None:
-        """The relay's timer (the node's executor thread): advance every request by what is ready."""
-        while True:
-            try:
-                job = self._jobs.get_nowait()
-            except queue.Empty:
-                break
-            job.advance(None)
-            self._active.append(job)
-        for job in list(self._active):
-            job.poll()
-            if job.done.is_set():
-                self._active.remove(job)
-
-
-class _Job:
-    """One request: its :func:`rig.runtime.param.exchange`, the call in flight, the answer."""
-
-    def __init__(self, client, steps, timeout_s: float):
-        self.client, self.steps, self.deadline = client, steps, time.monotonic() + timeout_s
-        self.step = self.future = self.answer = None
-        self.done = threading.Event()
-
-    def finish(self, answer: dict) -> None:
-        self.answer = answer
-        self.done.set()
-
-    def advance(self, response) -> None:
-        """Send ``response`` (None to start) and keep the next call to make."""
         try:
-            self.step = next(self.steps) if response is None else self.steps.send(response)
-        except StopIteration as stop:
-            self.finish(stop.value)
-        self.future = None
-
-    def poll(self) -> None:
-        if self.done.is_set():
-            return
-        service, request = self.step
-        if self.future is None:
-            if service.service_is_ready():
-                self.future = service.call_async(request)
-            elif time.monotonic() > self.deadline:
-                self.finish({"error": f"node {self.client.target} not found (no {service.srv_name})"})
-        elif self.future.done():
-            self.advance(self.future.result())
-        elif time.monotonic() > self.deadline:
-            self.finish({"error": f"node {self.client.target} did not answer in time"})
+            if req.get("action") == "get":
+                return {"value": client.get(req["name"])}
+            ok, reason = client.set(req["name"], req.get("value"))
+            return {"ok": ok, "reason": reason, "target": client.target}
+        except (TimeoutError, KeyError, ValueError) as exc:
+            return {"error": exc.args[0] if exc.args else str(exc)}
 
 
 def request_alive(path: Path) -> bool:

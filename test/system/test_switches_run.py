@@ -5,8 +5,8 @@ controller's status, and the batch engine's bag holds the same bytes (lockstep â
 the analysis shows each switch at its sample. Realtime: each switch lands at its sample or
 after, and neither a scheduled switch nor a `rig param set` swap (through the run's relay)
 trips the plant's watchdog: no stretch of all-zero applied torque starts near it. Other
-load on the machine can stall a node too, so only a trip starting within
-:data:`NEAR_SAMPLES` of a switch is counted as the switch's.
+load on the machine can stall a node too, so only a trip starting in the
+:data:`NEAR_SAMPLES` after a switch is counted as the switch's.
 """
 
 import json
@@ -25,8 +25,13 @@ from helpers import BUAP, popen, rig, rig_command, ros_env, wait_for
 pytestmark = pytest.mark.timeout(300)
 T = BUAP["sample_period_s"]
 SCHEDULE = ("0.5:law=pd", "1.0:law=he2")
-#: A zero-torque stretch starting this many samples before or after a switch is the switch's.
+#: A zero-torque stretch starting from 2 samples before a switch to this many after is the switch's
+#: (one that starts earlier cannot be its doing: the switch had not happened).
 NEAR_SAMPLES = 40
+
+
+def near(k: int, at: int) -> bool:
+    return -2 <= k - at <= NEAR_SAMPLES
 
 
 def run_json(*args, env=None) -> dict:
@@ -80,7 +85,7 @@ def test_realtime_switches_land_at_or_after_their_sample_without_a_trip(tmp_path
     rows = summary["switches"]
     assert all(r["landed_sample"] is not None and r["landed_sample"] >= r["requested_sample"] for r in rows), rows
     landed = [r["landed_sample"] for r in rows]
-    trips = [k for k in zero_torque_starts(tmp_path / "bag") if any(abs(k - s) <= NEAR_SAMPLES for s in landed)]
+    trips = [k for k in zero_torque_starts(tmp_path / "bag") if any(near(k, s) for s in landed)]
     assert trips == [], f"watchdog trips at samples {trips} near the switches at {landed}"
 
 
@@ -107,7 +112,7 @@ def test_a_rig_param_swap_during_a_realtime_run_does_not_trip_the_watchdog(tmp_p
     assert run.returncode == 0, err
     summary = json.loads(out)
     (at,) = switch_samples(summary)
-    trips = [k for k in zero_torque_starts(tmp_path / "bag") if abs(k - at) <= NEAR_SAMPLES]
+    trips = [k for k in zero_torque_starts(tmp_path / "bag") if near(k, at)]
     assert trips == [], f"watchdog trips at samples {trips} near the swap at sample {at}"
 
 
@@ -131,7 +136,7 @@ def test_a_scheduled_command_topic_switch_hands_the_arm_to_a_second_controller(g
         "--switch", f"0.5:robot_sim_node.command_topic={topic}",
     )  # fmt: skip
     assert summary["switches"][0]["requested_sample"] == at
-    trips = [k for k in zero_torque_starts(tmp_path / "bag") if abs(k - at) <= NEAR_SAMPLES]
+    trips = [k for k in zero_torque_starts(tmp_path / "bag") if near(k, at)]
     assert trips == [], f"watchdog trips at samples {trips} near the switch at sample {at}"
     # After the switch the arm is driven by PD's commands: the applied torques are the
     # second controller's, recorded on its own topic.
