@@ -25,6 +25,8 @@ REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
 from rig.base.processes import pick_domain_id  # noqa: E402
+from rig.engines.experiment import load_experiment  # noqa: E402
+from rig.engines.launcher import DEFAULT_CONFIG  # noqa: E402
 
 RIG = [sys.executable, "-m", "rig.cli"]
 
@@ -49,6 +51,9 @@ def main() -> int:
     ap.add_argument("--calls", type=int, default=20)
     ap.add_argument("--run-s", type=float, default=120.0, help="length of the rig run the calls go to [s]")
     ap.add_argument("--timeout", type=float, default=5.0, help="rig param's --timeout [s]")
+    ap.add_argument(
+        "--start-wait", type=float, default=None, help="sleep this long for the run to start (a rig without the relay)"
+    )
     ap.add_argument("--json", type=Path, default=None)
     args = ap.parse_args()
     domain = pick_domain_id()
@@ -61,7 +66,9 @@ def main() -> int:
     )
     try:
         deadline = time.monotonic() + 60
-        while True:
+        if args.start_wait is not None:
+            time.sleep(args.start_wait)
+        while args.start_wait is None:
             time.sleep(0.5)
             _, done = timed(["param", *d, "get", "robot_sim_node", "enabled"])
             if done.returncode == 0 and done.stdout.strip() == "true":
@@ -69,7 +76,7 @@ def main() -> int:
             if time.monotonic() > deadline or run.poll() is not None:
                 print("the run did not start", file=sys.stderr)
                 return 1
-        target = timed(["param", *d, "get", "controller_node", "target_deg"])[1].stdout.strip()
+        target = json.dumps(load_experiment(DEFAULT_CONFIG).controller["target_deg"])  # the run's own target
         gets, sets, failed = [], [], 0
         for _ in range(args.calls):
             t, done = timed(["param", *d, "get", "controller_node", "law"])

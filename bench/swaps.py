@@ -94,6 +94,9 @@ def main() -> int:
     ap.add_argument("--first", type=float, default=1.0, help="seconds after the drives are enabled of the first swap")
     ap.add_argument("--window", type=float, default=1.0, help="a trip within this many s after a swap is its")
     ap.add_argument("--param-timeout", type=float, default=5.0, help="rig param's --timeout")
+    ap.add_argument(
+        "--start-wait", type=float, default=None, help="sleep this long for the run to start (a rig without the relay)"
+    )
     ap.add_argument("--json", type=Path, default=None)
     args = ap.parse_args()
     domain = pick_domain_id()
@@ -108,7 +111,10 @@ def main() -> int:
         )
         t_start = time.monotonic()
         calls, issued, failures = [], [], []
-        wait_started(rig, domain, run)
+        if args.start_wait is None:
+            wait_started(rig, domain, run)
+        else:
+            time.sleep(args.start_wait)
         time.sleep(args.first)
         for law in LAWS:
             if run.poll() is not None:
