@@ -70,6 +70,9 @@ def _via_relay(args):
         return 2
     if answer is None or answer.get("fallback"):
         return None
+    if "not found" in answer.get("error", ""):  # the relay's participant does not see the node: go over DDS
+        print(f"rig param: the run's relay: {answer['error']}; asking over DDS", file=sys.stderr)
+        return None
     if "error" in answer:
         print(f"rig param: {answer['error']}", file=sys.stderr)
         return 2
