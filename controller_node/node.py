@@ -22,14 +22,19 @@ over; it commands again at the next fresh state. /diagnostics ~1 Hz.
 """
 
 import json
+import struct
 import sys
+import time
 
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 
 from rig.base import cdr, contract
+from rig.base import switches as sw
 from rig.base.errors import ConfigError
 from rig.base.guard import Rejections, Watchdog, check_vector
 from rig.base.timing import PeriodMeter
@@ -55,6 +60,7 @@ class ControllerNode(Node):
             raise ConfigError("parameters of " + self.get_fully_qualified_name(), name, problem)
         self.regulator = regulator(values, self.robot)
         self.regulator.warm()
+        self._init_switches(values)
         self.settings = LiveParameters(
             self, TABLE, self.robot, values, check=lambda proposed: check(proposed, self.robot), apply=self._apply
         )
@@ -89,6 +95,9 @@ class ControllerNode(Node):
             return
         self.rejections.accept()
         self.q, self.qd = q, qd
+        self._stamp_ns = contract.stamp_to_ns(msg.header.stamp)
+        if self._schedule and self._switch_due(self._stamp_ns):
+            self._switch()
         if self.watchdog.feed():
             self.get_logger().warning("state is fresh again: commanding", throttle_duration_sec=1.0)
         # The law runs on every accepted state, as the rig's loop runs on every encoder
@@ -122,6 +131,8 @@ class ControllerNode(Node):
         tau, raw = self.regulator.command(self.q, self.qd)
         self.out_raw.publish(self.enc.encode(raw.tolist()))
         self.out_torque.publish(self.enc.encode(tau.tolist()))
+        if self._status_due:
+            self._publish_status(self._stamp_ns)
 
     @property
     def values(self) -> dict:
@@ -129,15 +140,95 @@ class ControllerNode(Node):
         return {name: self.settings.values[name] for name in SETTINGS}
 
     def _apply(self, values, names):
-        """Post-set: the next sample uses the new law, target and gains."""
+        """Post-set: the next sample uses the new law, target and gains (a regulator the
+        schedule built before the run, or one built now: a few µs, no compilation); the
+        status, stamped with that sample's state, goes out with its command."""
+        if not set(names) & set(SETTINGS):
+            return
         old_law = self.regulator.law
-        self.regulator = regulator(values, self.robot)
+        prebuilt, self._prebuilt = self._prebuilt, None
+        self.regulator = prebuilt if prebuilt is not None else regulator(values, self.robot)
         if values["law"] != old_law:
-            self.get_logger().info(f"law {old_law} -> {values['law']}")
-        self._publish_status()
+            self._log_later(f"law {old_law} -> {values['law']}")
+        self._status_due = True
 
-    def _publish_status(self):
-        self.pub_status.publish(String(data=json.dumps(describe(self.values))))
+    def _publish_status(self, stamp_ns=None):
+        """The settings in force; ``stamp_ns``: the stamp of the first state they act on."""
+        status = describe(self.values)
+        if stamp_ns is not None:
+            status["stamp_ns"] = int(stamp_ns)
+        self._status_due = False
+        self.pub_status.publish(String(data=json.dumps(status)))
+
+    # -- the switch schedule (rig/base/switches.py) -------------------------------------
+
+    def _init_switches(self, values):
+        """The controller's entries of ``switches``, each with its regulator built (and warm) now."""
+        self._status_due, self._prebuilt, self._stamp_ns = False, None, 0
+        self._logs = [f"switch schedule: {values['switches'] or 'none'}"]  # the first line warms the logger
+        self.create_timer(1.0, self._flush_logs, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self._plant_k = -1
+        try:
+            entries = sw.of_node(sw.parse_schedule(values["switches"]), contract.CONTROLLER_NODE)
+        except ValueError as exc:
+            raise ConfigError("parameters of " + self.get_fully_qualified_name(), "switches", str(exc)) from None
+        period = self.robot["sample_period_s"]
+        settings, self._schedule = dict(values), []
+        for e in entries:
+            row = TABLE.get(e.name)
+            value = sw.typed(e.value, row.type if row else None)
+            settings[e.name] = value
+            reason = check(settings, self.robot) if row and e.name in SETTINGS else f"{e.name}: not a setting"
+            if reason:
+                raise ConfigError("parameters of " + self.get_fully_qualified_name(), "switches", reason)
+            built = regulator(settings, self.robot)
+            built.warm()
+            self._schedule.append((e.sample(period), e, value, built))
+        if self._schedule and not self.lockstep:
+            # Realtime: the estimate has a wall stamp; the plant's sample counter is the
+            # stamp k·T of its truth topic, read raw (8 bytes of the header, no decoding).
+            self.create_subscription(
+                JointState,
+                contract.TRUE_JOINT_STATES,
+                self._on_plant_sample,
+                contract.rig_qos(contract.QOS_DEPTH),
+                raw=True,
+            )
+
+    def _on_plant_sample(self, data: bytes) -> None:
+        sec, nanosec = struct.unpack_from("<iI", data, 4)  # CDR: 4-byte encapsulation, then header.stamp
+        self._plant_k = round((sec * 1_000_000_000 + nanosec) / (self.robot["sample_period_s"] * 1e9))
+
+    def _switch_due(self, stamp_ns: int) -> bool:
+        """Whether the next entry is due at this state: lockstep, its stamp is k·T, due from
+        k ≥ K; realtime, once the plant has published sample K (its truth stamped K·T)."""
+        if self.lockstep:
+            return stamp_ns >= contract.sample_time_ns(self._schedule[0][0], self.robot["sample_period_s"])
+        return self._plant_k >= self._schedule[0][0]
+
+    def _switch(self):
+        """Apply the due entry to the state just accepted, through the node's own set (no service)."""
+        t0 = time.perf_counter()
+        _, entry, value, built = self._schedule.pop(0)
+        self._prebuilt = built
+        result = self.set_parameters([Parameter(entry.name, value=value)])[0]
+        if not result.successful:
+            self._prebuilt = None
+            self._log_later(f"switch {entry.text} refused: {result.reason}")
+            return
+        where = f"state stamped {self._stamp_ns} ns" if self.lockstep else f"plant's sample {self._plant_k}"
+        self._log_later(f"switch {entry.text} at the {where} ({1e3 * (time.perf_counter() - t0):.2f} ms)")
+
+    def _log_later(self, text: str) -> None:
+        """Log from the 1 Hz timer, not from the sample path: rclpy's logger finds its caller
+        with ``inspect`` (it reads source files: 0.2–0.4 ms a line, 27–50 ms the first time
+        from a callback, which stalled the 400 Hz loop past the plant's watchdog)."""
+        self._logs.append(text)
+
+    def _flush_logs(self) -> None:
+        logs, self._logs = self._logs, []
+        for text in logs:
+            self.get_logger().info(text)
 
 
 def main(args=None):

@@ -86,6 +86,13 @@ TABLE = Table(
             min=0,
             max=1_000_000,
         ),
+        Param(
+            "switches",
+            "string",
+            "",
+            "switch schedule: `T:NAME=VALUE` entries joined by `;` (rig/base/switches.py), each applied "
+            "at the first state stamped at or after T; empty: none",
+        ),
         *COMMON_LAST,
     ),
 )

@@ -28,6 +28,7 @@ from rig.bags import recorder_process as rec
 from rig.base import contract
 from rig.base.processes import Child, executable, ros_env, start, stop
 from rig.engines.monitor import GraphMonitor
+from rig.runtime.param_relay import Relay
 
 NODES = (contract.PLANT_NODE, contract.ESTIMATOR_NODE, contract.CONTROLLER_NODE)
 #: Time the run has, beyond 4× its simulated length, to reach its last sample [s].
@@ -70,6 +71,9 @@ class GraphPlan:
         Lockstep pacing: at most this many simulated s per wall s (0: unpaced).
     extra : dict
         More parameters per node name, merged into the run's overrides file.
+    switches : str
+        The run's checked switch schedule (``switches`` of the controller and the plant,
+        :mod:`rig.base.switches`); "" for none.
     """
 
     cfg_path: Path
@@ -83,6 +87,7 @@ class GraphPlan:
     composed: bool = False
     rate_factor: float = 0.0
     extra: dict = field(default_factory=dict)
+    switches: str = ""
 
     @property
     def lockstep(self) -> bool:
@@ -131,6 +136,9 @@ def write_overrides(plan: GraphPlan) -> Path:
     sections = run_overrides(plan.controller, plan.mode, plan.n_samples, plan.rate_factor, plan.observers)
     for node, params in plan.extra.items():
         sections.setdefault(node, {"ros__parameters": {}})["ros__parameters"].update(params)
+    if plan.switches:
+        for node in (contract.PLANT_NODE, contract.CONTROLLER_NODE):
+            sections[node]["ros__parameters"]["switches"] = plan.switches
     path = plan.log_dir / "overrides.yaml"
     path.write_text(json.dumps(sections))
     return path
@@ -224,9 +232,12 @@ def run_graph(plan: GraphPlan) -> dict:
 
 def _follow(plan: GraphPlan, graph: Started) -> dict:
     truth = TruthFollower(plan.robot, plan.n_samples)
-    with GraphMonitor(
-        graph.watched, plan.mode, plan.domain_id, {contract.TRUE_JOINT_STATES: truth}, observe_all=True
-    ) as monitor:
+    with (
+        GraphMonitor(
+            graph.watched, plan.mode, plan.domain_id, {contract.TRUE_JOINT_STATES: truth}, observe_all=True
+        ) as monitor,
+        Relay(plan.domain_id, NODES),
+    ):
         problem = monitor.wait_connected()
         if problem:
             return {"error": problem}
