@@ -17,6 +17,9 @@ Reasons are short fixed strings (``length``, ``nonfinite``, ``magnitude``, ``jum
 
 from __future__ import annotations
 
+import math
+import operator
+
 import numpy as np
 
 from rig.base.counter import INT32_MAX, INT32_MIN, wrap_int32_array
@@ -40,15 +43,18 @@ def check_vector(data, n: int, bound) -> tuple[np.ndarray | None, str | None]:
     Returns
     -------
     (array (n,), None) if accepted, else (None, reason).
+
+    The checks run on the Python floats of the message (three elements at 400 Hz: a
+    numpy reduction per check cost more than the checks themselves); the accepted
+    vector is converted once.
     """
     if len(data) != n:
         return None, LENGTH
-    x = np.asarray(data, dtype=float)
-    if not np.all(np.isfinite(x)):
+    if not all(map(math.isfinite, data)):
         return None, NONFINITE
-    if np.any(np.abs(x) > bound):
+    if any(map(operator.gt, map(abs, data), _per_element(bound, n))):
         return None, MAGNITUDE
-    return x, None
+    return np.asarray(data, dtype=float), None
 
 
 def check_counts(data, n: int, previous=None, max_jump_counts=None) -> tuple[np.ndarray | None, str | None]:
@@ -57,18 +63,27 @@ def check_counts(data, n: int, previous=None, max_jump_counts=None) -> tuple[np.
     ``previous``: the last accepted reading (int array) or None; ``max_jump_counts``
     (int or array (n,)): the largest plausible change in one sample, taken modulo 2**32
     (so a counter wrapping from +2**31-1 to -2**31 is a jump of 1). A reading that fails
-    is dropped; the next good one is compared with the last accepted one.
+    is dropped; the next good one is compared with the last accepted one. Checked on
+    Python ints, as :func:`check_vector`.
     """
     if len(data) != n:
         return None, LENGTH
-    c = np.asarray(data, dtype=np.int64)
-    if np.any(c < INT32_MIN) or np.any(c > INT32_MAX):
+    counts = [int(c) for c in data]
+    if any(c < INT32_MIN or c > INT32_MAX for c in counts):
         return None, RANGE
     if previous is not None and max_jump_counts is not None:
-        d = wrap_int32_array(c - np.asarray(previous, dtype=np.int64))
-        if np.any(np.abs(d) > max_jump_counts):
+        before = previous.tolist() if isinstance(previous, np.ndarray) else [int(c) for c in previous]
+        bounds = _per_element(max_jump_counts, n)
+        if any(abs(wrap_int32_array(c - b)) > lim for c, b, lim in zip(counts, before, bounds)):
             return None, JUMP
-    return c, None
+    return np.array(counts, dtype=np.int64), None
+
+
+def _per_element(bound, n: int) -> list:
+    """A scalar or (n,) bound as a list of n Python numbers."""
+    if isinstance(bound, np.ndarray) and bound.ndim:
+        return bound.tolist()
+    return [bound] * n
 
 
 class Rejections:

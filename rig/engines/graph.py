@@ -90,8 +90,12 @@ class GraphPlan:
 
     @property
     def observers(self) -> int:
-        """Readers of every rig topic besides the graph's own: the monitor, and the recorder."""
-        return 1 + (self.bag_dir is not None)
+        """Readers of every rig topic besides the graph's own: the recorder, if any. The monitor
+        reads only the truth (and, in realtime, the commands until the first one) and is no
+        observer: its truth reader exists before it asks the plant to enable its drives, so
+        the plant has matched it before the first sample (discovery announces a participant's
+        readers in order)."""
+        return int(self.bag_dir is not None)
 
 
 def run_overrides(controller: dict, mode: str, n_samples: int, rate_factor: float, observers: int = 1) -> dict:
@@ -100,7 +104,9 @@ def run_overrides(controller: dict, mode: str, n_samples: int, rate_factor: floa
     ``observers``: readers of every rig topic besides the graph's own (the monitor, the
     recorder) that lockstep outputs wait for.
     """
-    sim = {"mode": mode, "use_sim_time": mode == "lockstep", "observers": observers}
+    # No use_sim_time: no rig node runs a sim-time timer, and each /clock reader is one more
+    # delivery per lockstep sample (the plant still publishes /clock, for the bag and other nodes).
+    sim = {"mode": mode, "observers": observers}
     return {
         contract.PLANT_NODE: {
             "ros__parameters": {
@@ -195,6 +201,7 @@ class TruthFollower:
         self.period_ns = round(robot["sample_period_s"] * 1e9)
         self.n_samples = n_samples
         self.count, self.peak_nm, self.last_q_rad = 0, np.zeros(robot["n"]), None
+        self.arrival_ns = {}  # sample 1 and sample N → arrival [ns]: the loop's own wall time
 
     def __call__(self, arrival_ns: int, data: bytes) -> None:
         msg = self._decode(data)
@@ -203,8 +210,19 @@ class TruthFollower:
             return
         self.count += 1  # samples seen (some may be missed under load; the final one is not)
         self.peak_nm = np.maximum(self.peak_nm, np.abs(np.asarray(msg.effort)))
+        if k == 1 or k >= self.n_samples:
+            self.arrival_ns[min(k, self.n_samples)] = arrival_ns
         if k >= self.n_samples:
             self.last_q_rad = np.asarray(msg.position)
+
+    def loop(self) -> dict:
+        """Wall time from the truth of sample 1 to that of sample N at the monitor [s], and the
+        simulated time it covers over it (the real-time factor without start-up and shutdown)."""
+        first, last = self.arrival_ns.get(1), self.arrival_ns.get(self.n_samples)
+        if first is None or last is None or last <= first:
+            return {"wall_s": None, "rtf": None}
+        wall_s = (last - first) / 1e9
+        return {"wall_s": wall_s, "rtf": (self.n_samples - 1) * self.period_ns / 1e9 / wall_s}
 
 
 def run_graph(plan: GraphPlan) -> dict:
@@ -224,9 +242,7 @@ def run_graph(plan: GraphPlan) -> dict:
 
 def _follow(plan: GraphPlan, graph: Started) -> dict:
     truth = TruthFollower(plan.robot, plan.n_samples)
-    with GraphMonitor(
-        graph.watched, plan.mode, plan.domain_id, {contract.TRUE_JOINT_STATES: truth}, observe_all=True
-    ) as monitor:
+    with GraphMonitor(graph.watched, plan.mode, plan.domain_id, {contract.TRUE_JOINT_STATES: truth}) as monitor:
         problem = monitor.wait_connected()
         if problem:
             return {"error": problem}
@@ -244,6 +260,7 @@ def _follow(plan: GraphPlan, graph: Started) -> dict:
             # finishes sample N (its outputs wait for every observer), and DDS repairs
             # what the recorder's queues dropped only while the writers exist.
             drain_recorder(graph.recorder.popen, plan.n_samples + 1)
+        deliveries = monitor.deliveries()
     target_deg = np.asarray(plan.controller["target_deg"], dtype=float)
     return {
         "law": plan.controller["law"],
@@ -252,6 +269,8 @@ def _follow(plan: GraphPlan, graph: Started) -> dict:
         "peak_torque_nm": [float(v) for v in truth.peak_nm],
         "samples": plan.n_samples,
         "samples_seen": truth.count,
+        "deliveries_per_sample": deliveries,
+        "loop": truth.loop(),
         "mode": plan.mode,
         "robot": plan.robot["name"],
         "joints": plan.robot["joint_names"],

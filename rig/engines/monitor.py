@@ -4,7 +4,10 @@
 connected, enable the plant's drives, spin until a condition holds, and notice a node
 process that died. It subscribes to the rig topics raw (serialised), so that watching
 costs as little CPU as it can on a machine the nodes share, and hands each message with
-its arrival time (``time.perf_counter_ns``) to the caller's handler.
+its arrival time (``time.perf_counter_ns``) to the caller's handler. It reads only the
+topics it has a handler for, plus (realtime) the command topic until the first command
+has arrived: every further reader of a 400 Hz topic is one more DDS delivery per sample
+for the node that publishes it (:meth:`GraphMonitor.deliveries` counts them).
 
 Connected means: the counts, estimate and command topics each have their publisher and
 the graph's own reader (plus this monitor's subscription when it has one), the truth
@@ -63,8 +66,8 @@ class GraphMonitor:
     depth : int
         History depth of the subscriptions (QoS of :func:`rig.base.contract.rig_qos`).
     observe_all : bool
-        Also read every other rig topic (so that, in lockstep, the monitor is one
-        observer of each: the graph's outputs wait for it).
+        Also read every other rig topic (each one more delivery per sample for its
+        publisher; ``rig run`` does not).
     """
 
     def __init__(
@@ -82,7 +85,13 @@ class GraphMonitor:
         self.depth, self.observe_all, self.name = depth, observe_all, name
         self.commands = 0
         self.node = self.executor = None
-        self._subscribed = set()
+        self._subscribed = {}
+
+    def _reads(self, topic: str) -> bool:
+        """Whether the monitor subscribes to ``topic``: a handler's, every topic with ``observe_all``,
+        and in realtime the command topic (:meth:`connected` waits for a first command)."""
+        realtime_command = self.mode == "realtime" and topic == contract.DEFAULT_COMMAND_TOPIC
+        return self.observe_all or topic in self.handlers or realtime_command
 
     def __enter__(self) -> Self:
         import rclpy
@@ -93,9 +102,9 @@ class GraphMonitor:
             self.node = rclpy.create_node(self.name)
             qos = contract.rig_qos(self.depth)
             for topic, msg_type in _rig_topics().items():
-                if self.observe_all or topic in self.handlers or topic == contract.DEFAULT_COMMAND_TOPIC:
-                    self.node.create_subscription(msg_type, topic, self._callback(topic), qos, raw=True)
-                    self._subscribed.add(topic)
+                if self._reads(topic):
+                    sub = self.node.create_subscription(msg_type, topic, self._callback(topic), qos, raw=True)
+                    self._subscribed[topic] = sub
             self.executor = make_executor()
             self.executor.add_node(self.node)
         except BaseException:
@@ -136,7 +145,26 @@ class GraphMonitor:
         for topic in READ_IN_GRAPH:
             if node.count_publishers(topic) < 1 or node.count_subscribers(topic) < 1 + (topic in self._subscribed):
                 return False
-        return node.count_publishers(contract.TRUE_JOINT_STATES) >= 1 and (self.commands > 0 or self.mode == "lockstep")
+        if node.count_publishers(contract.TRUE_JOINT_STATES) < 1 or not (self.commands or self.mode == "lockstep"):
+            return False
+        self._stop_reading_commands()
+        return True
+
+    def _stop_reading_commands(self) -> None:
+        """Once connected, the command topic is no longer read unless a handler wants it (outside
+        any callback: a subscription is not destroyed from its own callback)."""
+        sub = self._subscribed.get(contract.DEFAULT_COMMAND_TOPIC)
+        if sub is not None and not self.observe_all and contract.DEFAULT_COMMAND_TOPIC not in self.handlers:
+            self.node.destroy_subscription(sub)
+            del self._subscribed[contract.DEFAULT_COMMAND_TOPIC]
+
+    def deliveries(self) -> dict:
+        """DDS deliveries of one sample: for every rig topic with a publisher, its readers in the
+        graph (every matched subscription: the graph's own, this monitor's, the recorder's, a
+        node's /clock); ``total`` their sum."""
+        node = self.node
+        by_topic = {t: node.count_subscribers(t) for t in _rig_topics() if node.count_publishers(t) >= 1}
+        return {"total": sum(by_topic.values()), "by_topic": by_topic}
 
     def problem(self):
         """A one-line account of the first process that ended, or None while all run."""

@@ -100,13 +100,15 @@ class HoldUntilMatched:
     has matched would be lost and stall the graph (or be missing from the bag).
     ``publish`` holds the latest message until ``min_subscriptions`` readers are
     matched (the graph's own reader plus the declared observers), and a 10 ms wall
-    timer of ``node`` retries.
+    timer of ``node`` retries. Once they have matched, every later message goes straight
+    out (no matched-count query per sample: in lockstep the readers do not come and go).
     """
 
     def __init__(self, node, publisher, min_subscriptions: int = 1):
         self.publisher = publisher
         self.min_subscriptions = int(min_subscriptions)
         self.pending = None
+        self.matched = False
         from rclpy.clock import Clock, ClockType
 
         # A wall timer: on sim time a node's timers only fire when /clock moves, which it
@@ -114,13 +116,21 @@ class HoldUntilMatched:
         self._timer = node.create_timer(0.01, self._retry, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def publish(self, msg) -> None:
-        if self.pending is None and self.publisher.get_subscription_count() >= self.min_subscriptions:
+        if self.matched:
+            self.publisher.publish(msg)
+        elif self.pending is None and self._count_reached():
             self.publisher.publish(msg)
         else:
             self.pending = msg
 
+    def _count_reached(self) -> bool:
+        self.matched = self.publisher.get_subscription_count() >= self.min_subscriptions
+        if self.matched:
+            self._timer.cancel()
+        return self.matched
+
     def _retry(self) -> None:
-        if self.pending is not None and self.publisher.get_subscription_count() >= self.min_subscriptions:
+        if self.pending is not None and self._count_reached():
             msg, self.pending = self.pending, None
             self.publisher.publish(msg)
 

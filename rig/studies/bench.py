@@ -1,8 +1,9 @@
 """``rig bench``: how fast the rig runs on this machine, in one run, side by side.
 
 1. **realtime** — plant, estimator, controller and a recorder as separate processes
-   (60 s, 15 s with ``--quick``). A monitor node in this process timestamps every
-   message on arrival (``time.perf_counter_ns``) and reports, per node, the period
+   (60 s, 15 s with ``--quick``). The recorder timestamps every message on arrival
+   (the bag's log time; a monitor node in this process reads only /diagnostics and, until
+   the graph is connected, the commands) and the bench reports, per node, the period
    error of its output stream (|Δt − T|, p50/p99/max [µs]) and the periods longer
    than 2T; the sample-to-command latency (truth of sample k published → the command
    computed from sample k arrives) p50/p99 [µs]; the fraction of plant ticks whose
@@ -10,7 +11,7 @@
    ("stale"); CPU % of one core and RSS per process (from /proc).
 
    Which sample a command was computed from is found without touching the nodes: the
-   monitor replays the truth through the same cores (encoder quantisation, backward
+   bench replays the truth through the same cores (encoder quantisation, backward
    difference, regulator) and matches the command values bit for bit.
 2. **lockstep** — real-time factor of ``rig run --mode lockstep --no-record`` with the
    nodes in three processes and composed in one, from the difference of two runs of
@@ -27,6 +28,7 @@ Timings are noisy on a shared machine: the load average is part of the report.
 from __future__ import annotations
 
 import functools
+import json
 import os
 import platform
 import subprocess
@@ -37,7 +39,7 @@ from pathlib import Path
 
 import numpy as np
 
-from rig.bags import wait_recorder_ready
+from rig.bags import open_bag, wait_recorder_ready
 from rig.base import contract
 from rig.base.processes import pick_domain_id, rss_kb
 from rig.base.timing import window
@@ -120,30 +122,41 @@ def realtime(config: str, duration_s: float, domain_id: int) -> dict:
         )
         with started_graph(plan) as graph:
             data = _realtime_monitor(graph, domain_id, duration_s, T)
+        _window_from_bag(data, plan.bag_dir, round(T * 1e9))
     return _realtime_figures(data, robot, values, T)
 
 
+#: The sample topics the realtime section reads back from the run's bag → their key in its records.
+BAG_TOPICS = {
+    contract.TRUE_JOINT_STATES: "truth",
+    contract.ENCODER_COUNTS: "counts",
+    contract.JOINT_STATES: "estimate",
+    contract.DEFAULT_COMMAND_TOPIC: "command",
+}
+
+
+def _window_from_bag(rec: dict, bag_dir: Path, period_ns: int) -> None:
+    """The window's messages of :data:`BAG_TOPICS` from the run's bag, each with the recorder's
+    receive time (its log time, system clock [ns]) as its arrival time, decoded in place.
+
+    The recorder already reads every rig topic: a monitor reading them too would be one more
+    DDS delivery per sample and topic for the nodes it measures (until 2026-12-15 it was)."""
+    t0, t1 = rec["window_wall_ns"]
+    for key in BAG_TOPICS.values():
+        rec[key] = []
+    for m in open_bag(bag_dir).messages(list(BAG_TOPICS)):
+        if t0 <= m.log_time_ns <= t1:
+            rec[BAG_TOPICS[m.topic]].append((m.log_time_ns, m.data))
+    _decode(rec, period_ns)
+
+
 def _realtime_monitor(graph, domain_id: int, duration_s: float, T_s: float) -> dict:
-    """Record the graph's messages (raw, with their arrival times) over a window of ``duration_s``."""
+    """Follow the graph over a window of ``duration_s``: its bounds (the recorder's clock and this
+    process's), CPU and RSS per process, the nodes' /diagnostics and the DDS deliveries per sample."""
     from diagnostic_msgs.msg import DiagnosticArray
 
-    rec = {"truth": [], "counts": [], "estimate": [], "command": [], "diagnostics": []}
-    on = {"recording": False}
-
-    def keep(key):
-        def handler(arrival_ns, data):
-            if on["recording"]:
-                rec[key].append((arrival_ns, data))
-
-        return handler
-
-    handlers = {
-        contract.TRUE_JOINT_STATES: keep("truth"),
-        contract.ENCODER_COUNTS: keep("counts"),
-        contract.JOINT_STATES: keep("estimate"),
-        contract.DEFAULT_COMMAND_TOPIC: keep("command"),
-    }
-    with GraphMonitor(graph.watched, "realtime", domain_id, handlers, depth=100, name="rig_bench_monitor") as mon:
+    rec = {"diagnostics": []}
+    with GraphMonitor(graph.watched, "realtime", domain_id, depth=100, name="rig_bench_monitor") as mon:
         mon.subscribe(DiagnosticArray, contract.DIAGNOSTICS, _diagnostics_of(rec["diagnostics"]))
         problem = mon.wait_connected()
         if problem:
@@ -154,14 +167,13 @@ def _realtime_monitor(graph, domain_id: int, duration_s: float, T_s: float) -> d
             raise RuntimeError(problem)
         procs = {c.name: c.popen.pid for c in graph.watched}
         procs["bench_monitor"] = os.getpid()
-        on["recording"] = True
+        rec["deliveries"] = mon.deliveries()
         ticks0 = {name: _proc_cpu_ticks(pid) for name, pid in procs.items()}
-        rec["window_ns"] = [time.perf_counter_ns(), None]
+        rec["window_ns"], rec["window_wall_ns"] = [time.perf_counter_ns(), None], [time.time_ns(), None]
         wall = mon.spin_for(duration_s)
-        rec["window_ns"][1] = time.perf_counter_ns()
+        rec["window_ns"][1], rec["window_wall_ns"][1] = time.perf_counter_ns(), time.time_ns()
         mon.spin_for(1.5, 0.05)  # the report that closes the window
         ticks1 = {name: _proc_cpu_ticks(pid) for name, pid in procs.items()}
-        on["recording"] = False
         hz = os.sysconf("SC_CLK_TCK")
         rec["cpu_percent"] = {
             name: (
@@ -173,7 +185,6 @@ def _realtime_monitor(graph, domain_id: int, duration_s: float, T_s: float) -> d
         }
         rec["rss_mb"] = {name: _proc_rss_mb(pid) for name, pid in procs.items()}
         rec["wall_s"] = wall
-        _decode(rec, round(T_s * 1e9))
     return rec
 
 
@@ -340,6 +351,8 @@ def _realtime_figures(rec, robot, values, T) -> dict:
         "per_node": nodes,
         "estimator_stamp_period": stamp_stats,
         "samples_seen": len(ks),
+        "deliveries_per_sample": rec.get("deliveries"),
+        "arrival_at": "the recorder (its receive time, the bag's log time)",
     }
     return out
 
@@ -371,20 +384,24 @@ def _timed_run(config, duration_s, composed, domain_id) -> float:
     wall = time.perf_counter() - t0
     if proc.returncode != 0:
         raise RuntimeError(f"rig run failed ({proc.returncode}): {proc.stderr.strip()[-300:]}")
-    return wall
+    summary = json.loads(proc.stdout.strip().splitlines()[-1])
+    return wall, summary.get("deliveries_per_sample"), summary.get("loop", {}).get("rtf")
 
 
 def lockstep(config, short_s, long_s, domain_id) -> dict:
     out = {}
     for key, composed in (("rtf_processes", False), ("rtf_composed", True)):
-        w_short = _timed_run(config, short_s, composed, domain_id)
-        w_long = _timed_run(config, long_s, composed, domain_id)
+        w_short, _, _ = _timed_run(config, short_s, composed, domain_id)
+        w_long, deliveries, rtf_loop = _timed_run(config, long_s, composed, domain_id)
         dw = w_long - w_short
         out[key] = (long_s - short_s) / dw if dw > 0 else None
         out[key.replace("rtf", "wall_s")] = {f"{short_s}s": w_short, f"{long_s}s": w_long}
+        out[key.replace("rtf", "rtf_loop")] = rtf_loop
+        out[key.replace("rtf", "deliveries_per_sample")] = deliveries
     out["method"] = (
         f"rig run --mode lockstep [--composed] --no-record for {short_s} s and {long_s} s of "
-        "simulated time; RTF = difference of simulated times / difference of wall times"
+        "simulated time; RTF = difference of simulated times / difference of wall times; "
+        "rtf_loop_*: the long run's truth of sample 1 to sample N at its monitor (no start-up)"
     )
     return out
 
@@ -542,7 +559,7 @@ def plot_period_errors(result: dict, folder: Path) -> Path:
     ax.axvline(250, color="k", ls="--", lw=0.8, label="target p99 250 µs")
     ax.set_xscale("log")
     ax.set_yscale("log")
-    ax.set_xlabel("|period − 2.5 ms| [µs] (arrival at the monitor)")
+    ax.set_xlabel("|period − 2.5 ms| [µs] (arrival at the recorder)")
     ax.set_ylabel("periods")
     ax.set_title(f"Realtime, {result['realtime']['duration_s']:.0f} s, load {result['machine']['load_average'][0]}")
     ax.legend(fontsize=8)
