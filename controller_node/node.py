@@ -34,7 +34,7 @@ from rig.base.errors import ConfigError
 from rig.base.guard import Rejections, Watchdog, check_vector
 from rig.base.timing import PeriodMeter
 from rig.runtime.parameters import LiveParameters, declare, run_mode
-from rig.runtime.ros_main import Diagnostics, HoldUntilMatched, log_rejection, run_node
+from rig.runtime.ros_main import Diagnostics, HoldUntilMatched, WhenRead, log_rejection, run_node
 
 from .parameters import SETTINGS, TABLE
 from .settings import check, describe, regulator
@@ -66,11 +66,13 @@ class ControllerNode(Node):
         self.create_subscription(JointState, contract.JOINT_STATES, self._on_state, qos)
         self.q = self.qd = None
         self.enc = cdr.MultiArrayEncoder(self.robot["n"], "float64")  # rig/base/cdr.py
+        # torque_raw goes out only while someone reads it (the bag): no reader in the loop.
+        hold = self.lockstep and observers
+        self.out_raw = HoldUntilMatched(self, self.pub_raw, observers) if hold else WhenRead(self.pub_raw)
         if self.lockstep:
             self.out_torque = HoldUntilMatched(self, self.pub_torque, 1 + observers)
-            self.out_raw = HoldUntilMatched(self, self.pub_raw, observers)
         else:
-            self.out_torque, self.out_raw = self.pub_torque, self.pub_raw
+            self.out_torque = self.pub_torque
             self.create_timer(self.robot["sample_period_s"], self._on_timer)
         # Realtime: the period error of the state callback (the law's beat), measured in the node.
         self.meter = None if self.lockstep else PeriodMeter(self.robot["sample_period_s"], "state callback")

@@ -53,7 +53,7 @@ from rig.base import cdr, contract
 from rig.base.guard import Rejections, Watchdog, check_vector
 from rig.base.timing import PeriodMeter
 from rig.runtime.parameters import LiveParameters, declare, run_mode
-from rig.runtime.ros_main import Diagnostics, log_rejection, run_node
+from rig.runtime.ros_main import Diagnostics, WhenRead, log_rejection, run_node
 
 from . import influences
 from .dynamics import build_model
@@ -103,7 +103,6 @@ class RobotSimNode(Node):
         self.enc_counts = cdr.MultiArrayEncoder(n, "int32")
         self.enc_truth = cdr.JointStateEncoder(robot["joint_names"], (n, n, n))
         self.settings = LiveParameters(self, TABLE, robot, values, check=self._check_values, apply=self._apply)
-        self.msg_clock = Clock()
         # Realtime: the timer's own period error, measured in the node (rig/base/timing.py).
         self.meter = PeriodMeter(robot["sample_period_s"], "timer") if self.mode == "realtime" else None
         self.diagnostics = Diagnostics(self, f"{contract.PLANT_NODE}: command input", self._report, meter=self.meter)
@@ -114,6 +113,8 @@ class RobotSimNode(Node):
             self.create_timer(robot["sample_period_s"], self._on_tick)
         else:
             self.pub_clock = self.create_publisher(Clock, contract.CLOCK, qos)
+            # /clock only while read (the bag, a node on sim time): no rig node reads it.
+            self.out_clock, self.enc_clock = WhenRead(self.pub_clock), cdr.ClockEncoder()
             self.started = False
             self._pace = None
             # Wall timers: the plant is the source of simulated time, never its follower.
@@ -252,8 +253,7 @@ class RobotSimNode(Node):
         p = self.plant
         t_ns = contract.sample_time_ns(p.k, self.plant.dt_s)
         if self.mode == "lockstep":
-            contract.ns_to_stamp(t_ns, self.msg_clock.clock)
-            self.pub_clock.publish(self.msg_clock)
+            self.out_clock.publish(self.enc_clock.encode(t_ns))
         self.pub_truth.publish(self.enc_truth.encode(t_ns, p.q.tolist(), p.qd.tolist(), p.tau_applied.tolist()))
         self.pub_counts.publish(self.enc_counts.encode(quantize(p.q, self.robot["counts_per_rev"]).tolist()))
 

@@ -134,6 +134,20 @@ class MultiArrayEncoder:
         return _join(self._consts, self._structs, [data] if self.n else [])
 
 
+class ClockEncoder:
+    """rosgraph_msgs/Clock: one builtin_interfaces/Time (the plant's /clock in lockstep)."""
+
+    def __init__(self):
+        lay = _Layout()
+        lay.stamp()
+        self._consts, self._structs = lay.finish()
+        self.padding = tuple(lay.padding)
+
+    def encode(self, t_ns: int) -> bytes:
+        """The CDR bytes of the clock at ``t_ns`` [ns]."""
+        return _join(self._consts, self._structs, [split_ns(t_ns)])
+
+
 def _join(consts, structs, values) -> bytes:
     out = []
     it = iter(zip(structs, values))

@@ -135,6 +135,22 @@ class HoldUntilMatched:
             self.publisher.publish(msg)
 
 
+class WhenRead:
+    """Publish through ``publisher`` only while a reader is matched.
+
+    For a per-sample topic that the loop itself does not read (the controller's
+    ``torque_raw``, the plant's /clock): with no reader a message costs one matched-count
+    query instead of a write; a reader that matches later gets every message from then on.
+    """
+
+    def __init__(self, publisher):
+        self.publisher = publisher
+
+    def publish(self, msg) -> None:
+        if self.publisher.get_subscription_count():
+            self.publisher.publish(msg)
+
+
 class Diagnostics:
     """Publish a node's health on ``contract.DIAGNOSTICS`` about once a second (wall clock).
 

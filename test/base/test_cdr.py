@@ -70,3 +70,13 @@ def test_values_that_do_not_fit_are_refused():
         cdr.MultiArrayEncoder(3, "int32").encode([2**31, 0, 0])
     with pytest.raises(struct.error):
         cdr.MultiArrayEncoder(3, "float64").encode([1.0, 2.0])
+
+
+def test_clock_bytes_equal_rclpy():
+    from rosgraph_msgs.msg import Clock
+
+    enc = cdr.ClockEncoder()
+    for t_ns in (0, 2_500_000, 7 * 10**9 + 999_999_999):
+        msg = Clock()
+        msg.clock.sec, msg.clock.nanosec = divmod(t_ns, 10**9)
+        assert_same(enc.encode(t_ns), serialization.serialize_message(msg), enc.padding)
