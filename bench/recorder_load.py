@@ -110,7 +110,48 @@ def analyse_bag(bag_dir: Path, period_ns: int) -> dict:
         "last_k": int(k[-1]) if len(k) else None,
         "missing_k_between_first_and_last": int(k[-1] - k[0] + 1 - len(k)) if len(k) else None,
     }
+    out["loop"] = loop_accounting(bag)
     return out
+
+
+def _between(times, first_ns: int, last_ns: int) -> int:
+    return int(np.sum((times >= first_ns) & (times <= last_ns)))
+
+
+def loop_accounting(bag) -> dict:
+    """Did every sample go round the loop? Counts, estimates and commands the recorder got,
+    each compared over the span where the next stage was running (log times from its first
+    to its last message: the plant starts before the estimator and outlives it at the stop),
+    and each node's last /diagnostics report (what its guard dropped, by reason)."""
+    topics = {
+        "counts": contract.ENCODER_COUNTS,
+        "estimates": contract.JOINT_STATES,
+        "commands": contract.DEFAULT_COMMAND_TOPIC,
+    }
+    times = {key: [] for key in topics}
+    by_topic = {t: k for k, t in topics.items()}
+    for m in bag.messages(list(topics.values())):
+        times[by_topic[m.topic]].append(m.log_time_ns)
+    t = {k: np.asarray(v, dtype=np.int64) for k, v in times.items()}
+    out = {k: len(v) for k, v in t.items()}
+    for src, dst in (("counts", "estimates"), ("estimates", "commands")):
+        if len(t[dst]):
+            first, last = int(t[dst][0]), int(t[dst][-1])
+            n_src, n_dst = _between(t[src], first, last), _between(t[dst], first, last)
+            out[f"{dst}_short_of_{src}"] = n_src - n_dst
+    out["last_diagnostics"] = _last_diagnostics(bag)
+    return out
+
+
+def _last_diagnostics(bag) -> dict:
+    """Each node's last /diagnostics values (accepted, rejected, by reason, watchdog)."""
+    last = {}
+    keys = ("accepted", "rejected", "rejected_jump", "rejected_length", "watchdog_trips", "samples_since_input")
+    for m in bag.messages([contract.DIAGNOSTICS], decode=True):
+        for status in m.data.status:
+            values = {kv.key: kv.value for kv in status.values}
+            last[status.name.split(":")[0]] = {k: values[k] for k in keys if k in values}
+    return last
 
 
 def main(argv=None) -> int:
@@ -166,7 +207,8 @@ def main(argv=None) -> int:
                     **{c.name + "_kb": rss_kb(c.popen.pid) for c in children},
                 }
             )
-            dead = [c.name for c in children if not c.alive()] + (["recorder"] if rec.poll() is not None else [])
+            dead = [f"{c.name} (exit code {c.popen.returncode})" for c in children if not c.alive()]
+            dead += [f"recorder (exit code {rec.returncode})"] if rec.poll() is not None else []
             if dead:
                 result["error"] = f"died: {dead}"
                 break
