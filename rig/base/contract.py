@@ -59,8 +59,12 @@ CONTROLLER_TYPES = {
     CONTROLLER_STATUS: "std_msgs/msg/String",
 }
 
-#: Depth of the keep-last history of every rig topic (realtime).
-QOS_DEPTH = 10
+#: Depth of the keep-last history of every rig topic (realtime): 250 ms of samples. A reliable
+#: keep-last writer drops its oldest unacknowledged sample once the history is full, so a
+#: reader (the estimator, the controller, the recorder) starved for longer than depth × T
+#: loses samples: with 10 (25 ms, until 2026-12-15) a 5 kHz load beside the rig cost the
+#: loop 1.6 % of its samples (bench/recorder_load.py, docs/performance.md).
+QOS_DEPTH = 100
 #: In lockstep the graph runs far faster than real time: a deeper history lets slower
 #: observers (recorder, monitor) fall this many samples behind without losing one.
 LOCKSTEP_QOS_DEPTH = 2000
