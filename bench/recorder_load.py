@@ -120,9 +120,9 @@ def _between(times, first_ns: int, last_ns: int) -> int:
 
 def loop_accounting(bag) -> dict:
     """Did every sample go round the loop? Counts, estimates and commands the recorder got,
-    each compared over the span where the next stage was running (log times from its first
-    to its last message: the plant starts before the estimator and outlives it at the stop),
-    and each node's last /diagnostics report (what its guard dropped, by reason)."""
+    each pair compared over the span where the recorder held both (log times: the plant
+    starts before the estimator, the recorder subscribes to each topic as it appears), and
+    each node's last /diagnostics report (what its guard dropped, by reason; watchdog trips)."""
     topics = {
         "counts": contract.ENCODER_COUNTS,
         "estimates": contract.JOINT_STATES,
@@ -135,8 +135,9 @@ def loop_accounting(bag) -> dict:
     t = {k: np.asarray(v, dtype=np.int64) for k, v in times.items()}
     out = {k: len(v) for k, v in t.items()}
     for src, dst in (("counts", "estimates"), ("estimates", "commands")):
-        if len(t[dst]):
-            first, last = int(t[dst][0]), int(t[dst][-1])
+        if len(t[dst]) and len(t[src]):
+            # where the recorder held both topics (it subscribes to each as it appears)
+            first, last = max(int(t[src][0]), int(t[dst][0])), min(int(t[src][-1]), int(t[dst][-1]))
             n_src, n_dst = _between(t[src], first, last), _between(t[dst], first, last)
             out[f"{dst}_short_of_{src}"] = n_src - n_dst
     out["last_diagnostics"] = _last_diagnostics(bag)
