@@ -27,18 +27,11 @@ sys.path.insert(0, str(REPO))
 
 from rig.base import contract  # noqa: E402
 from rig.base.processes import apply_ros_env, executable, pick_domain_id  # noqa: E402
+from rig.engines import graph  # noqa: E402
+from rig.engines.monitor import READ_IN_GRAPH  # noqa: E402
 
 #: The topics a rig run publishes once per sample (/clock in lockstep only).
-SAMPLE_TOPICS = (
-    contract.TRUE_JOINT_STATES,
-    contract.ENCODER_COUNTS,
-    contract.JOINT_STATES,
-    contract.DEFAULT_COMMAND_TOPIC,
-    contract.controller_topic(contract.CONTROLLER_TORQUE_RAW),
-    contract.CLOCK,
-)
-#: Topics that must have their reader inside the graph before the count is taken.
-READ_IN_GRAPH = (contract.ENCODER_COUNTS, contract.JOINT_STATES, contract.DEFAULT_COMMAND_TOPIC)
+SAMPLE_TOPICS = (*graph.SAMPLE_TOPICS, contract.CLOCK)
 
 
 def count(node, settle_s: float) -> dict:
