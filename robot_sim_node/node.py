@@ -8,8 +8,9 @@ to k+1 only when the command computed from sample k arrives (the chain estimator
 controller answers every sample with exactly one command), as fast as the graph goes
 or paced by ``rate_factor``. Sample 0 goes out once the drives are enabled and the
 counts and command topics are matched, so no message falls into an unmatched topic.
-``observers`` (lockstep) is the number of readers besides the graph's own (recorder,
-monitor) that every output waits for before it goes out. The truth is stamped with
+``observers`` (lockstep) is the number of readers besides the graph's own (the
+recorder in ``rig run``) that every output waits for before it goes out; /clock goes out
+only while someone reads it (no rig node does). The truth is stamped with
 the simulated time k·T in both modes; after
 ``max_samples`` steps (0 = no limit) the plant stops stepping.
 
