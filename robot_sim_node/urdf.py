@@ -38,6 +38,7 @@ from __future__ import annotations
 import math
 
 from .dynamics import Buap3DofParams
+from .kinematics import buap_chain
 
 #: Joint speed limit written into every ``<limit velocity=...>`` [rad/s]. ASSUMED: the
 #: robot file gives none and no Dynaserv datasheet figure was found; 1 rev/s. It is
@@ -151,9 +152,13 @@ def urdf_from_robot(robot: dict, velocity_limit_rad_per_s: float = VELOCITY_LIMI
     lower = [math.radians(float(v)) for v in robot["position_min_deg"]]
     upper = [math.radians(float(v)) for v in robot["position_max_deg"]]
 
-    def joint(i, parent, child, origin_z, axis):
+    chain = buap_chain(robot)
+
+    def joint(i):
+        j = chain[i]
+        axis = " ".join(f"{v:g}" for v in j.axis_xyz)
         return _revolute(
-            names[i], parent, child, origin_z, axis, (lower[i], upper[i], effort[i], velocity_limit_rad_per_s)
+            names[i], j.parent, j.child, j.origin_m[2], axis, (lower[i], upper[i], effort[i], velocity_limit_rad_per_s)
         )
 
     out = [
@@ -166,43 +171,44 @@ def urdf_from_robot(robot: dict, velocity_limit_rad_per_s: float = VELOCITY_LIMI
         *_cylinder_visual("    ", 0.0, 0.05, 0.12, "frame"),
         "  </link>",
         "",
-        *_arm(p, joint),
+        *_arm(p, joint, chain[3]),
         "</robot>",
     ]
     return "\n".join(out) + "\n"
 
 
-def _arm(p: Buap3DofParams, joint) -> list:
-    """The lines of the three moving links, their joints (``joint(i, parent, child, origin_z, axis)``
-    gives joint i's lines) and the tool frame, for the parameters ``p`` (module docstring's table)."""
+def _arm(p: Buap3DofParams, joint, tool) -> list:
+    """The lines of the three moving links, their joints (``joint(i)`` gives joint i's lines, from
+    :func:`robot_sim_node.kinematics.buap_chain`) and the tool frame (``tool``: the chain's fixed
+    joint), for the parameters ``p`` (module docstring's table)."""
     I2x, I2y, I2z = p.I2_kgm2
     I3x, I3y, I3z = p.I3_kgm2
     r1, r2, r3 = _RADIUS_M["link1"], _RADIUS_M["link2"], _RADIUS_M["link3"]
     return [
-        *joint(0, "base_link", "link1", 0.0, "0 0 1"),
+        *joint(0),
         '  <link name="link1">',
         *_inertial("    ", LINK1_MASS_KG, 0.0, p.I1_kgm2, p.I1_kgm2, p.I1_kgm2),
         *_cylinder_visual("    ", -r1, r1, r1, "frame"),
         "  </link>",
         "",
-        *joint(1, "link1", "link2", 0.0, "0 1 0"),
+        *joint(1),
         '  <link name="link2">',
         *_inertial("    ", p.m2_kg, -p.lc2_m, I2x, I2y, I2z),
         *_cylinder_visual("    ", max(-p.lc2_m, 0.0) + r2, -p.l2_m, r2, "link"),
         "  </link>",
         "",
-        *joint(2, "link2", "link3", -p.l2_m, "0 1 0"),
+        *joint(2),
         '  <link name="link3">',
         *_inertial("    ", p.m3_kg, -p.lc3_m, I3x, I3y, I3z),
         *_cylinder_visual("    ", 0.0, -p.l3_m, r3, "link"),
         "  </link>",
         "",
-        '  <joint name="tool" type="fixed">',
-        '    <parent link="link3"/>',
-        '    <child link="tool0"/>',
-        f'    <origin xyz="{_xyz(0, 0, -p.l3_m)}" rpy="0 0 0"/>',
+        f'  <joint name="{tool.name}" type="fixed">',
+        f'    <parent link="{tool.parent}"/>',
+        f'    <child link="{tool.child}"/>',
+        f'    <origin xyz="{_xyz(*tool.origin_m)}" rpy="0 0 0"/>',
         "  </joint>",
-        '  <link name="tool0"/>',
+        f'  <link name="{tool.child}"/>',
     ]
 
 

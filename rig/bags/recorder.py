@@ -37,9 +37,11 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from rig.bags.qos import qos_from_profile
 from rig.bags.recording import RECEIVED_KEY, RecorderSettings, default_topics, is_controller_topic, is_latched_topic
+from rig.bags.tf import ArmFrames
 from rig.bags.writer import BagWriter, check_new_bag_dir
 from rig.base import contract
 from rig.base.errors import BagError
+from rig.base.robots import load_robot
 from rig.runtime.messages import message_class
 from rig.runtime.ros_main import run_nodes
 
@@ -96,6 +98,7 @@ class Recorder(Node):
             self.create_timer(settings.status_period_s, self._write_status, clock=steady)
         # The bag file appears only once the subscriptions exist (a launcher waits for it).
         self.writer = BagWriter(settings.output)
+        self.frames = ArmFrames(load_robot(settings.robot)) if settings.robot else None
         self._discover()
 
     def _subscribe(self, name: str, type_name: str, reliability, durability) -> None:
@@ -140,6 +143,14 @@ class Recorder(Node):
             offered = [qos_from_profile(p.qos_profile) for p in self.get_publishers_info_by_topic(name)]
             self.writer.add_topic(name, self.types[name], offered)
         self.writer.write(name, t_ns, data, t_ns)
+        if self.frames is not None and name == contract.TRUE_JOINT_STATES:
+            self._write_frames(data, t_ns)
+
+    def _write_frames(self, truth: bytes, t_ns: int) -> None:
+        """The arm in 3D: ``/tf`` of this truth message, and before the first one the URDF."""
+        if ArmFrames.TOPICS.keys() - self.writer.topics.keys():
+            self.frames.write_description(self.writer, t_ns)
+        self.frames.write_tf(self.writer, contract.TRUE_JOINT_STATES, truth, t_ns)
 
     def _flush(self) -> None:
         self.writer.flush()

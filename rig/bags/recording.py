@@ -52,6 +52,9 @@ class RecorderSettings:
     discovery_period_s, flush_period_s, status_period_s : float
         Wall-time periods [s] of graph discovery, of flushing the bag to the OS and of
         the status file's update.
+    robot : str or None
+        A robot file (name or path): the bag also gets ``/tf`` derived from each truth message
+        and the URDF on ``/robot_description`` (:class:`rig.bags.tf.ArmFrames`); None: neither.
     """
 
     output: str
@@ -64,6 +67,7 @@ class RecorderSettings:
     discovery_period_s: float = 0.5
     flush_period_s: float = 0.1
     status_period_s: float = 0.05
+    robot: str | None = None
 
     def to_json(self) -> str:
         return json.dumps({**asdict(self), "output": str(self.output),

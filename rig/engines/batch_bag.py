@@ -5,7 +5,19 @@ from __future__ import annotations
 import json
 
 from rig.bags import BagWriter, Serializer, float64_array, joint_state, qos_dict, stamp
+from rig.bags.tf import ArmFrames
 from rig.base import contract
+from rig.base.errors import ConfigError
+from rig.base.robots import load_robot
+
+
+def arm_frames(robot_name: str) -> ArmFrames | None:
+    """The ``/tf`` and ``/robot_description`` writer of a run's robot (None if its file is not found by name)."""
+    try:
+        frames = ArmFrames(load_robot(robot_name))
+    except ConfigError:
+        return None
+    return frames if frames.enabled else None
 
 
 def write_result(result, path, start_ns: int = 0) -> str:
@@ -16,9 +28,11 @@ def write_result(result, path, start_ns: int = 0) -> str:
     0 at k = 0; at k = N the final state), ``/encoder/counts``, ``/joint_states`` (the
     estimate), the controller's ``torque_command`` and ``torque_raw`` (at k = N those of
     :attr:`~rig.engines.batch.Result.final_sample`, when the result has one); one ``status``
-    at k = 0. Returns the bag path.
+    at k = 0; with each truth its ``/tf`` and at k = 0 the URDF on ``/robot_description``
+    (:class:`rig.bags.tf.ArmFrames`, as the recorder adds them). Returns the bag path.
     """
     ser = Serializer()
+    frames = arm_frames(result.robot)
     names = list(result.joint_names)
     status_topic = contract.controller_topic(contract.CONTROLLER_STATUS)
     torque_topic = contract.controller_topic(contract.CONTROLLER_TORQUE)
@@ -33,6 +47,8 @@ def write_result(result, path, start_ns: int = 0) -> str:
         w.add_topic(status_topic, contract.CONTROLLER_TYPES[contract.CONTROLLER_STATUS], latched)
         status = {"law": result.law, "target_deg": [float(v) for v in result.target_deg], "gains": result.gains}
         w.write(status_topic, start_ns, ser("std_msgs/msg/String", {"data": json.dumps(status)}))
+        if frames is not None:
+            frames.write_description(w, start_ns)
         n = len(result.t)
         zero = [0.0] * len(names)
         for k in range(n + 1):
@@ -40,13 +56,12 @@ def write_result(result, path, start_ns: int = 0) -> str:
             w.write(contract.CLOCK, t, ser("rosgraph_msgs/msg/Clock", {"clock": stamp(t)}))
             final = k == n
             q, qd = (result.q_final, result.qd_final) if final else (result.q[k], result.qd[k])
-            w.write(
-                contract.TRUE_JOINT_STATES,
-                t,
-                ser(
-                    "sensor_msgs/msg/JointState", joint_state(t, names, q, qd, result.tau_applied[k - 1] if k else zero)
-                ),
+            truth = ser(
+                "sensor_msgs/msg/JointState", joint_state(t, names, q, qd, result.tau_applied[k - 1] if k else zero)
             )
+            w.write(contract.TRUE_JOINT_STATES, t, truth)
+            if frames is not None:
+                frames.write_tf(w, contract.TRUE_JOINT_STATES, truth, t)
             sample = result.final_sample if final else None
             if final and sample is None:
                 break

@@ -164,7 +164,7 @@ def started_graph(plan: GraphPlan):
             log_path = plan.log_dir / "recorder.log"
             with open(log_path, "wb") as log:
                 proc = rec.start_recorder_process(
-                    plan.bag_dir, env=env, use_sim_time=plan.lockstep, stdout=log, stderr=log
+                    plan.bag_dir, env=env, use_sim_time=plan.lockstep, robot=plan.robot["path"], stdout=log, stderr=log
                 )
             graph.recorder = Child("recorder", proc, log_path)
         ros_args = ["--ros-args", "--params-file", str(plan.cfg_path), "--params-file", str(overrides)]
