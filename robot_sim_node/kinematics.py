@@ -27,8 +27,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from .dynamics import Buap3DofParams
-
 #: The root frame of the arm (the transforms' ``header.frame_id`` of the first joint).
 BASE_FRAME = "base_link"
 _AXES = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
@@ -70,7 +68,7 @@ def buap_chain(robot: dict) -> tuple:
     ----------
     robot : dict
         The robot file (:func:`rig.base.robots.load_robot`): ``joint_names`` (3),
-        ``nominal_gravity_nm``, ``physical`` (``l2_m``, ``l3_m`` [m]).
+        ``physical`` (``l2_m``, ``l3_m`` [m]).
 
     Returns
     -------
@@ -78,13 +76,13 @@ def buap_chain(robot: dict) -> tuple:
     """
     if robot.get("model") != "buap_3dof":
         raise ValueError(f"the chain is the buap_3dof arm's, got model {robot.get('model')!r}")
-    p = Buap3DofParams.from_gravity(robot["nominal_gravity_nm"], robot["physical"])
+    l2_m, l3_m = float(robot["physical"]["l2_m"]), float(robot["physical"]["l3_m"])
     base, shoulder, elbow = robot["joint_names"]
     return (
         ChainJoint(base, BASE_FRAME, "link1", (0.0, 0.0, 0.0), "z", 0),
         ChainJoint(shoulder, "link1", "link2", (0.0, 0.0, 0.0), "y", 1),
-        ChainJoint(elbow, "link2", "link3", (0.0, 0.0, -p.l2_m), "y", 2),
-        ChainJoint("tool", "link3", "tool0", (0.0, 0.0, -p.l3_m), None, None),
+        ChainJoint(elbow, "link2", "link3", (0.0, 0.0, -l2_m), "y", 2),
+        ChainJoint("tool", "link3", "tool0", (0.0, 0.0, -l3_m), None, None),
     )
 
 

@@ -27,6 +27,7 @@ COMMAND_MODULES = (
     "rig.cli.calibrate",  # calibrate
     "rig.cli.sweep",  # sweep
     "rig.cli.bench",  # bench
+    "rig.cli.live",  # live
 )
 
 

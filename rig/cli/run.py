@@ -32,6 +32,7 @@ from rig.engines.launcher import (
     execute,
     resolve_run,
 )
+from rig.engines.live import DEFAULT_PORT
 
 
 def register(sub) -> None:
@@ -81,6 +82,15 @@ def register(sub) -> None:
     )
     p.add_argument("--log-dir", type=Path, default=None, help="where the nodes' logs go (default: a temp folder)")
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+    p.add_argument(
+        "--live",
+        nargs="?",
+        type=int,
+        const=DEFAULT_PORT,
+        default=None,
+        metavar="PORT",
+        help=f"serve the run to Foxglove while it runs: ws://127.0.0.1:PORT (default {DEFAULT_PORT}; not in batch)",
+    )
     p.set_defaults(func=cmd_run)
 
 
@@ -99,6 +109,7 @@ def settings_of(args) -> RunSettings:
         record=not args.no_record,
         domain_id=args.domain_id,
         log_dir=args.log_dir,
+        live_port=args.live,
     )
 
 
@@ -110,6 +121,8 @@ def cmd_run(args) -> int:
             file=sys.stderr,
             flush=True,
         )
+    if run.settings.live_port is not None:
+        print(f"rig run: live on ws://127.0.0.1:{run.settings.live_port} (Foxglove)", file=sys.stderr, flush=True)
     summary = execute(run)
     if summary.get("error"):
         print(f"rig run: {summary['error']}", file=sys.stderr)

@@ -27,6 +27,7 @@ import numpy as np
 from rig.bags import recorder_process as rec
 from rig.base import contract
 from rig.base.processes import Child, executable, ros_env, start, stop
+from rig.engines import live
 from rig.engines.monitor import GraphMonitor
 
 NODES = (contract.PLANT_NODE, contract.ESTIMATOR_NODE, contract.CONTROLLER_NODE)
@@ -70,6 +71,9 @@ class GraphPlan:
         Lockstep pacing: at most this many simulated s per wall s (0: unpaced).
     extra : dict
         More parameters per node name, merged into the run's overrides file.
+    live_port : int or None
+        Serve the run to Foxglove on this localhost port (a live server process,
+        :mod:`rig.engines.live`), or not.
     """
 
     cfg_path: Path
@@ -83,6 +87,7 @@ class GraphPlan:
     composed: bool = False
     rate_factor: float = 0.0
     extra: dict = field(default_factory=dict)
+    live_port: int | None = None
 
     @property
     def lockstep(self) -> bool:
@@ -142,6 +147,7 @@ class Started:
 
     nodes: list
     recorder: Child | None
+    live: Child | None = None
 
     @property
     def watched(self) -> list:
@@ -167,6 +173,7 @@ def started_graph(plan: GraphPlan):
                     plan.bag_dir, env=env, use_sim_time=plan.lockstep, robot=plan.robot["path"], stdout=log, stderr=log
                 )
             graph.recorder = Child("recorder", proc, log_path)
+        graph.live = start_live(plan, env)
         ros_args = ["--ros-args", "--params-file", str(plan.cfg_path), "--params-file", str(overrides)]
         if plan.composed:
             graph.nodes.append(
@@ -178,10 +185,23 @@ def started_graph(plan: GraphPlan):
         yield graph
     finally:
         stop(graph.nodes)
+        if graph.live is not None:
+            live.stop_live_process(graph.live.popen)
         if graph.recorder is not None:
             if not plan.lockstep:
                 drain_recorder(graph.recorder.popen)
             rec.stop_recorder_process(graph.recorder.popen)
+
+
+def start_live(plan: GraphPlan, env: dict) -> Child | None:
+    """The run's live server process (``plan.live_port``), ready to accept clients; None without one."""
+    if plan.live_port is None:
+        return None
+    log_path = plan.log_dir / "live.log"
+    settings = live.LiveSettings(port=plan.live_port, robot=plan.robot["path"], use_sim_time=plan.lockstep)
+    with open(log_path, "wb") as log:
+        proc = live.start_live_process(settings, env=env, stdout=log, stderr=log)
+    return Child("live", proc, log_path)
 
 
 class TruthFollower:

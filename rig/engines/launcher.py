@@ -61,6 +61,9 @@ class RunSettings:
         ROS_DOMAIN_ID of every process (None: a free one in 100–199).
     log_dir : Path or None
         Where the nodes' logs go (None: a new temporary folder, kept).
+    live_port : int or None
+        Serve the run's topics to Foxglove on this localhost port while it runs
+        (:mod:`rig.engines.live`; realtime and lockstep), or not.
     """
 
     config: str = DEFAULT_CONFIG
@@ -75,12 +78,16 @@ class RunSettings:
     record: bool = True
     domain_id: int | None = None
     log_dir: Path | None = None
+    live_port: int | None = None
 
     def __post_init__(self):
         if not (self.duration_s > 0 and math.isfinite(self.duration_s)):
             raise ConfigError("--duration", "-", "must be a positive number of seconds")
         if self.mode not in MODES:
             raise ConfigError("--mode", "-", f"expected one of {', '.join(MODES)}, got {self.mode!r}")
+        if self.live_port is not None and (self.mode == "batch" or not 0 < self.live_port < 65536):
+            problem = "batch runs have no DDS graph to watch" if self.mode == "batch" else "not a TCP port"
+            raise ConfigError("--live", "-", f"{problem} ({self.live_port})")
 
 
 @dataclass(frozen=True)
@@ -181,9 +188,12 @@ def _run_graph(run: ResolvedRun) -> dict:
             composed=settings.composed,
             rate_factor=settings.rate_factor,
             extra=extra,
+            live_port=settings.live_port,
         )
         summary = run_graph(plan)
     summary["domain_id"] = run.domain_id
+    if settings.live_port is not None and not summary.get("error"):
+        summary["live"] = f"ws://127.0.0.1:{settings.live_port}"
     return summary
 
 
