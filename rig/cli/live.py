@@ -1,4 +1,4 @@
-"""``rig live``: serve a running graph's topics to Foxglove over WebSocket until Ctrl-C (:mod:`rig.engines.live`)."""
+"""``rig live``: serve a running graph's topics to Foxglove over WebSocket until Ctrl-C (rig/engines/live*.py)."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ from rig.engines.live import DEFAULT_PORT, LiveSettings
 
 def cmd_live(args) -> int:
     from rig.base.processes import ros_env
-    from rig.engines.live import serve  # rclpy, foxglove
+    from rig.engines.live_server import serve  # rclpy, foxglove
 
     domain_id = args.domain_id if args.domain_id is not None else os.environ.get("ROS_DOMAIN_ID")
     os.environ.update(ros_env(None if domain_id is None else int(domain_id)))

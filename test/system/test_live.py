@@ -45,7 +45,7 @@ def free_port() -> int:
 
 
 class FoxgloveClient:
-    """A foxglove.websocket.v1 (foxglove.sdk.v1) client in a thread: the advertised channels, and the payloads per topic."""
+    """A foxglove.websocket.v1 (foxglove.sdk.v1) client in a thread: the advertised channels, payloads per topic."""
 
     def __init__(self, port: int):
         from websockets.sync.client import connect
