@@ -14,7 +14,14 @@ def cmd_record(args) -> int:
     output = Path(args.output) if args.output else default_output()
     return record(
         RecorderSettings(
-            str(output), args.topics, args.all, args.use_sim_time, args.status_file, args.quiet, args.ros_args or []
+            str(output),
+            args.topics,
+            args.all,
+            args.use_sim_time,
+            args.status_file,
+            args.quiet,
+            args.ros_args or [],
+            robot=None if args.robot == "none" else args.robot,
         )
     )
 
@@ -30,6 +37,9 @@ def register(subparsers) -> None:
     p.add_argument("--topics", nargs="+", metavar="TOPIC", help="record only these topics")
     p.add_argument("--all", action="store_true", help="record every topic of the graph")
     p.add_argument("--use-sim-time", action="store_true", help="log times from /clock (lockstep runs)")
+    p.add_argument(
+        "--robot", default="buap_3dof", help="add the arm's /tf and /robot_description for this robot (none: off)"
+    )
     p.add_argument("--quiet", action="store_true", help=argparse.SUPPRESS)
     p.add_argument("--status-file", metavar="FILE", help="keep the publishers matched per topic in this JSON file")
     p.add_argument("--ros-args", nargs=argparse.REMAINDER, dest="ros_args", help="arguments for rclpy")
