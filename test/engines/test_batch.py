@@ -320,7 +320,8 @@ def test_a_batch_run_writes_a_bag_of_the_graph_topics(tmp_path):
         counts[m.topic] = counts.get(m.topic, 0) + 1
     status = contract.controller_topic(contract.CONTROLLER_STATUS)
     assert counts.pop(status) == 1
-    assert set(counts.values()) == {r.n_samples + 1}, counts
+    assert counts.pop("/robot_description") == 1  # the URDF once; /tf with every truth (rig/bags/tf.py)
+    assert "/tf" in counts and set(counts.values()) == {r.n_samples + 1}, counts
     last = [m for m in bag.messages([contract.DEFAULT_COMMAND_TOPIC], decode=True)][-1]
     assert np.array_equal(np.array(last.data.data), r.final_sample.tau_cmd)
 
