@@ -27,6 +27,7 @@ import numpy as np
 from rig.bags import recorder_process as rec
 from rig.base import contract
 from rig.base.processes import Child, executable, ros_env, start, stop
+from rig.engines import live
 from rig.engines.monitor import GraphMonitor
 from rig.runtime.param_relay import Relay
 
@@ -74,6 +75,9 @@ class GraphPlan:
     switches : str
         The run's checked switch schedule (``switches`` of the controller and the plant,
         :mod:`rig.base.switches`); "" for none.
+    live_port : int or None
+        Serve the run to Foxglove on this localhost port (a live server process,
+        :mod:`rig.engines.live`), or not.
     """
 
     cfg_path: Path
@@ -88,6 +92,7 @@ class GraphPlan:
     rate_factor: float = 0.0
     extra: dict = field(default_factory=dict)
     switches: str = ""
+    live_port: int | None = None
 
     @property
     def lockstep(self) -> bool:
@@ -156,6 +161,7 @@ class Started:
 
     nodes: list
     recorder: Child | None
+    live: Child | None = None
 
     @property
     def watched(self) -> list:
@@ -178,9 +184,10 @@ def started_graph(plan: GraphPlan):
             log_path = plan.log_dir / "recorder.log"
             with open(log_path, "wb") as log:
                 proc = rec.start_recorder_process(
-                    plan.bag_dir, env=env, use_sim_time=plan.lockstep, stdout=log, stderr=log
+                    plan.bag_dir, env=env, use_sim_time=plan.lockstep, robot=plan.robot["path"], stdout=log, stderr=log
                 )
             graph.recorder = Child("recorder", proc, log_path)
+        graph.live = start_live(plan, env)
         ros_args = ["--ros-args", "--params-file", str(plan.cfg_path), "--params-file", str(overrides)]
         if plan.composed:
             graph.nodes.append(
@@ -192,10 +199,23 @@ def started_graph(plan: GraphPlan):
         yield graph
     finally:
         stop(graph.nodes)
+        if graph.live is not None:
+            live.stop_live_process(graph.live.popen)
         if graph.recorder is not None:
             if not plan.lockstep:
                 drain_recorder(graph.recorder.popen)
             rec.stop_recorder_process(graph.recorder.popen)
+
+
+def start_live(plan: GraphPlan, env: dict) -> Child | None:
+    """The run's live server process (``plan.live_port``), ready to accept clients; None without one."""
+    if plan.live_port is None:
+        return None
+    log_path = plan.log_dir / "live.log"
+    settings = live.LiveSettings(port=plan.live_port, robot=plan.robot["path"], use_sim_time=plan.lockstep)
+    with open(log_path, "wb") as log:
+        proc = live.start_live_process(settings, env=env, stdout=log, stderr=log)
+    return Child("live", proc, log_path)
 
 
 class TruthFollower:

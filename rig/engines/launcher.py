@@ -64,6 +64,9 @@ class RunSettings:
         Where the nodes' logs go (None: a new temporary folder, kept).
     switches : tuple of str
         ``T:NAME=VALUE`` entries (``--switch``), added to the experiment file's schedule.
+    live_port : int or None
+        Serve the run's topics to Foxglove on this localhost port while it runs
+        (:mod:`rig.engines.live`; realtime and lockstep), or not.
     """
 
     config: str = DEFAULT_CONFIG
@@ -79,12 +82,16 @@ class RunSettings:
     domain_id: int | None = None
     log_dir: Path | None = None
     switches: tuple = ()
+    live_port: int | None = None
 
     def __post_init__(self):
         if not (self.duration_s > 0 and math.isfinite(self.duration_s)):
             raise ConfigError("--duration", "-", "must be a positive number of seconds")
         if self.mode not in MODES:
             raise ConfigError("--mode", "-", f"expected one of {', '.join(MODES)}, got {self.mode!r}")
+        if self.live_port is not None and (self.mode == "batch" or not 0 < self.live_port < 65536):
+            problem = "batch runs have no DDS graph to watch" if self.mode == "batch" else "not a TCP port"
+            raise ConfigError("--live", "-", f"{problem} ({self.live_port})")
 
 
 @dataclass(frozen=True)
@@ -193,9 +200,12 @@ def _run_graph(run: ResolvedRun) -> dict:
             rate_factor=settings.rate_factor,
             extra=extra,
             switches=sw.join(run.switches),
+            live_port=settings.live_port,
         )
         summary = run_graph(plan)
     summary["domain_id"] = run.domain_id
+    if settings.live_port is not None and not summary.get("error"):
+        summary["live"] = f"ws://127.0.0.1:{settings.live_port}"
     return summary
 
 
