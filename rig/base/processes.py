@@ -17,12 +17,36 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from rig.base.errors import ConfigError
+
+#: ROS_DOMAIN_ID values ROS allows (docs.ros.org, "About Domain ID"): the RTPS port of a
+#: participant, 7400 + 250·domain + offsets, must fit 16 bits, so 232 is the highest id
+#: under Fast DDS's default port mapping; rmw refuses a higher one when the first node starts.
+DOMAIN_ID_RANGE = (0, 232)
+
+
+def check_domain_id(domain_id, option: str = "--domain-id") -> int:
+    """``domain_id`` as an int in :data:`DOMAIN_ID_RANGE`; raises ConfigError (exit 2) naming ``option``."""
+    lo, hi = DOMAIN_ID_RANGE
+    try:
+        value = int(domain_id)
+    except (TypeError, ValueError):
+        raise ConfigError(option, "-", f"expected an integer ROS domain id, got {domain_id!r}") from None
+    if not lo <= value <= hi:
+        raise ConfigError(
+            option,
+            "-",
+            f"ROS domain id {value} is outside {lo}–{hi}, the range ROS allows "
+            "(the RTPS ports of a higher id do not fit 16 bits)",
+        )
+    return value
+
 
 def ros_env(domain_id: int | None = None, base=None) -> dict:
     """Environment for a rig process: localhost-only discovery, the given domain id."""
     env = dict(os.environ if base is None else base)
     if domain_id is not None:
-        env["ROS_DOMAIN_ID"] = str(int(domain_id))
+        env["ROS_DOMAIN_ID"] = str(check_domain_id(domain_id))
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     env.pop("ROS_LOCALHOST_ONLY", None)  # deprecated on Jazzy; the range above replaces it
     env.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")

@@ -22,7 +22,7 @@ from pathlib import Path
 from rig.analysis import analyze
 from rig.bags import default_output
 from rig.base.errors import ConfigError
-from rig.base.processes import pick_domain_id
+from rig.base.processes import check_domain_id, pick_domain_id
 from rig.engines import batch, calibration
 from rig.engines.experiment import Experiment, prepare, resolve
 from rig.engines.graph import GraphPlan, run_graph
@@ -107,8 +107,11 @@ def resolve_run(settings: RunSettings) -> ResolvedRun:
     Raises
     ------
     ConfigError
-        A bad experiment file, law, target or calibration, or a bag folder that is not empty.
+        A bad experiment file, law, target or calibration, a bag folder that is not empty,
+        or a domain id outside what ROS allows (checked first: nothing has started yet).
     """
+    if settings.domain_id is not None:
+        check_domain_id(settings.domain_id)
     cfg_path = resolve(settings.config)
     exp = prepare(cfg_path, settings.law or None, list(settings.target_deg) if settings.target_deg else None)
     overrides, cal_file = calibration.resolve_calibration(exp.robot, settings.calibration)

@@ -47,3 +47,16 @@ def test_a_bad_config_is_one_line_and_exit_2(tmp_path):
     out = rig("run", "--config", str(cfg), "--no-record", timeout_s=60)
     assert out.returncode == 2 and "Traceback" not in out.stderr
     assert len(out.stderr.strip().splitlines()) == 1 and "command_timeout_samples" in out.stderr
+
+
+def test_a_domain_id_outside_what_ros_allows_is_one_line_and_exit_2_before_anything_starts(tmp_path):
+    from rig.base.processes import DOMAIN_ID_RANGE
+
+    from helpers import processes_on_domain
+
+    for bad in (DOMAIN_ID_RANGE[1] + 1, 999, -1):
+        for mode in ("realtime", "lockstep"):
+            out = rig("run", "--mode", mode, "--domain-id", str(bad), "--bag", str(tmp_path / "b"), timeout_s=60)
+            assert out.returncode == 2 and "Traceback" not in out.stderr, out.stderr
+            assert len(out.stderr.strip().splitlines()) == 1 and "--domain-id" in out.stderr, out.stderr
+            assert processes_on_domain(bad) == [] and not (tmp_path / "b").exists()
