@@ -8,10 +8,15 @@ to k+1 only when the command computed from sample k arrives (the chain estimator
 controller answers every sample with exactly one command), as fast as the graph goes
 or paced by ``rate_factor``. Sample 0 goes out once the drives are enabled and the
 counts and command topics are matched, so no message falls into an unmatched topic.
-``observers`` (lockstep) is the number of readers besides the graph's own (recorder,
-monitor) that every output waits for before it goes out. The truth is stamped with
-the simulated time k·T in both modes; after
-``max_samples`` steps (0 = no limit) the plant stops stepping.
+``observers`` is the number of readers besides the graph's own (recorder, monitor) that
+every output waits for before it goes out (lockstep; realtime sample 0 without
+``publish_braked``). The truth is stamped with the simulated time k·T in both modes; after
+``max_samples`` steps (0 = no limit) the plant stops stepping and, once sample N is out,
+publishing: a run is samples 0…N, each once (no frozen tail).
+In realtime with ``publish_braked`` (default) the braked plant publishes its held sample
+every period (a test graph runs braked); without it (``rig run``) nothing goes out until
+the drives are enabled, then sample 0 once every reader is matched, so that a bag holds no
+braked sample stamped 0 before the run.
 
 Parameters (``robot_sim_node/parameters.py``, ``docs/parameters.md``): ``robot``,
 ``substeps``, ``friction_scale``, ``seed`` and the stochastic
@@ -71,6 +76,8 @@ class RobotSimNode(Node):
         _, self.observers, qos = run_mode(values)
         self.mode = values["mode"]
         self.rate_factor, self.max_samples = values["rate_factor"], values["max_samples"]
+        self.publish_braked = values["publish_braked"]
+        self._sample0_out = self._run_over = False
         model = build_model(robot)
         model.gravity_nm = np.asarray(values["gravity_nm"], dtype=float)
         sizes = {name: values[name] for name in influences.NAMES}
@@ -194,6 +201,8 @@ class RobotSimNode(Node):
 
     def _on_tick(self):
         self.meter.tick()
+        if not self._tick_runs():
+            return
         if self.watchdog.tick():
             self.get_logger().error(
                 f"no valid command for {self.watchdog.since} samples: drives disabled (zero torque); "
@@ -204,6 +213,40 @@ class RobotSimNode(Node):
         if self._may_step():
             self.plant.step(self.draws.noisy_command(command))
         self._publish_sample()
+
+    def _tick_runs(self) -> bool:
+        """Realtime: whether this tick steps (and publishes) a sample of the run.
+
+        Braked: only with ``publish_braked`` (the held sample again). Once enabled, the first
+        tick publishes sample 0 when the outputs are matched (without ``publish_braked``) and
+        steps nothing; after sample N nothing more goes out and the watchdog rests.
+        """
+        if not self.enabled:
+            if self.publish_braked:
+                self._publish_sample()
+            return False
+        if not self._sample0_out:
+            if self.publish_braked or self._outputs_matched():
+                self._sample0_out = True
+                if self.plant.k == 0 and not self.publish_braked:
+                    self._publish_sample()
+                    return False
+            else:
+                return False
+        if self.max_samples and self.plant.k >= self.max_samples:
+            if not self._run_over:
+                self._run_over = True
+                self.diagnostics.publish()  # the final account of the run, at once
+            return False
+        return True
+
+    def _outputs_matched(self) -> bool:
+        """The counts and truth writers matched by every reader, and a command writer matched."""
+        return (
+            self.pub_counts.get_subscription_count() >= 1 + self.observers
+            and self.pub_truth.get_subscription_count() >= self.observers
+            and self.sub_command.get_publisher_count() >= 1
+        )
 
     def _report(self):
         topic = self.sub_command.topic_name
@@ -258,13 +301,7 @@ class RobotSimNode(Node):
         self.pub_counts.publish(self.enc_counts.encode(quantize(p.q, self.robot["counts_per_rev"]).tolist()))
 
     def _lockstep_start(self):
-        if (
-            self.enabled
-            and self.pub_counts.get_subscription_count() >= 1 + self.observers
-            and self.pub_truth.get_subscription_count() >= self.observers
-            and self.pub_clock.get_subscription_count() >= self.observers
-            and self.sub_command.get_publisher_count() >= 1
-        ):
+        if self.enabled and self._outputs_matched() and self.pub_clock.get_subscription_count() >= self.observers:
             self._start_timer.cancel()
             self.started = True
             self._wall0 = time.monotonic()

@@ -58,6 +58,14 @@ TABLE = Table(
         ),
         Param("enabled", "bool", True, "drives enabled; false: brake on, physics paused", runtime=True, scope="run"),
         Param(
+            "publish_braked",
+            "bool",
+            True,
+            "realtime: publish the held sample every period while the brake is on; false: nothing "
+            "until enabled, then sample 0 once every reader is matched (`rig run`: the bag holds exactly the run)",
+            scope="run",
+        ),
+        Param(
             "command_topic",
             "string",
             contract.DEFAULT_COMMAND_TOPIC,

@@ -18,7 +18,9 @@ time when the stamps do not increase (e.g. all zero). **t = 0** is the last samp
 rest before the first sample in which a torque acts (effort ≠ 0) or the arm has moved:
 until its first command the plant holds the arm still and publishes zero effort, so
 that sample is the initial state q(0) of the paper's experiment. If the bag starts with
-the arm already moving, t = 0 is its first sample.
+the arm already moving, t = 0 is its first sample. A bag that holds exactly the run
+(``rig run``: the truth stamped 0 once, then T, 2T, …; :func:`exact_run`) starts at its
+sample 0 whatever the torque: a first command that arrives late is part of the run.
 
 Controller switches: a status message applies to the truth samples received (log time)
 at or after it; the first status also applies to the samples before it (it is latched
@@ -227,6 +229,11 @@ def _time_axis(log_ns: np.ndarray, stamp_ns: np.ndarray) -> tuple[np.ndarray, st
     return log_ns, "log_time"
 
 
+def exact_run(stamp_ns: np.ndarray, time_source: str) -> bool:
+    """Whether the truth starts at the run's sample 0: stamped 0 once (no braked copies), then increasing."""
+    return time_source == "header.stamp" and len(stamp_ns) > 1 and stamp_ns[0] == 0 and stamp_ns[1] > 0
+
+
 def start_index(q_rad: np.ndarray, tau_nm: np.ndarray) -> int:
     """Index of t = 0: the last sample at rest before the first with a torque or a motion.
 
@@ -301,7 +308,7 @@ def load_run(path, controller: str | None = None, robot: str | None = None) -> R
     stamp_ns = np.array([r[1] for r in msgs.truth], dtype=np.int64)
     values = np.array([r[2:] for r in msgs.truth], dtype=float)
     time_ns, time_source = _time_axis(log_ns, stamp_ns)
-    i0 = start_index(values[:, :n], values[:, 2 * n :])
+    i0 = 0 if exact_run(stamp_ns, time_source) else start_index(values[:, :n], values[:, 2 * n :])
     log_ns, time_ns, values = log_ns[i0:], time_ns[i0:], values[i0:]
     segment, settings = _segments(msgs.events, log_ns)
     for s in settings:

@@ -7,7 +7,10 @@ private topics of every controller (found by graph discovery, re-checked every
 once so that nothing of the start of a run is missed. Like rosbag2, it adapts each
 subscription's reliability and durability to what the publishers offer (so the latched
 controller status, transient-local, is received even when it was published before the
-recorder started) and records the offered QoS profiles in the bag.
+recorder started) and records the offered QoS profiles in the bag: those of the
+publishers present at a topic's first message, written once into both the MCAP
+channel's metadata and ``metadata.yaml`` (a reader such as rosbags' AnyReader skips a
+topic whose two records differ).
 
 The log time of a message is the node's ROS clock at receipt: wall time, or simulated
 time when the node runs with ``use_sim_time``. The publish time is the receipt time too:
@@ -83,8 +86,8 @@ class Recorder(Node):
         self.subs = {}          # topic → (subscription, (reliability, durability))
         self.types = {}         # topic → type name
         self.received = {}      # topic → messages the callbacks received
-        initial = default_topics()
-        for name, type_name in initial.items():
+        self.initial = default_topics(diagnostics=not settings.use_sim_time)
+        for name, type_name in self.initial.items():
             if self.only is None or name in self.only:
                 durability = DurabilityPolicy.TRANSIENT_LOCAL if is_latched_topic(name) else DurabilityPolicy.VOLATILE
                 self._subscribe(name, type_name, ReliabilityPolicy.RELIABLE, durability)
@@ -116,7 +119,7 @@ class Recorder(Node):
     def _wanted(self, name: str, type_name: str) -> bool:
         if self.only is not None:
             return name in self.only
-        return self.settings.all_topics or name in default_topics() or is_controller_topic(name, type_name)
+        return self.settings.all_topics or name in self.initial or is_controller_topic(name, type_name)
 
     def _discover(self) -> None:
         """Subscribe to new wanted topics, re-subscribe where the offered QoS changed."""
@@ -130,8 +133,6 @@ class Recorder(Node):
             current = self.subs.get(name)
             if current is None or current[1] != policies or self.types.get(name) != types[0]:
                 self._subscribe(name, types[0], *policies)
-            if name in self.writer.topics:
-                self.writer.topics[name].offered_qos_profiles = [qos_from_profile(p) for p in offered]
 
     def _on_message(self, name: str, data: bytes) -> None:
         self.received[name] = self.received.get(name, 0) + 1  # counted on receipt, before the writer

@@ -1,7 +1,8 @@
 """What the recorder records and reports, without rclpy: its settings, its topics, its receipts.
 
 The recorder (:mod:`rig.bags.recorder`) subscribes to the fixed topics of
-:mod:`rig.base.contract`, ``/parameter_events``, ``/rosout`` and the private topics of
+:mod:`rig.base.contract`, ``/parameter_events``, ``/rosout``, ``/diagnostics`` (not
+with ``use_sim_time``: it is wall-timed) and the private topics of
 every controller node (``…/torque_command``, ``…/torque_raw``, ``…/reference``,
 ``…/status``, found by graph discovery). When it finishes a bag it stores, under
 :data:`RECEIVED_KEY` of ``metadata.yaml``'s ``custom_data``, how many messages its
@@ -74,11 +75,17 @@ class RecorderSettings:
         return cls(**json.loads(text))
 
 
-def default_topics() -> dict[str, str]:
+def default_topics(diagnostics: bool = False) -> dict[str, str]:
     """Topics subscribed from the start (name → type): the contract's, parameter events, rosout,
-    and the private topics of the default controller node."""
+    the private topics of the default controller node, and with ``diagnostics`` /diagnostics.
+
+    /diagnostics is wall-timed (each node reports about once a wall second): a realtime
+    record holds it, a lockstep one (``use_sim_time``) leaves it out so that two lockstep
+    bags of one run are the same bytes."""
     topics = dict(contract.TYPES)
     topics.update(EXTRA_TYPES)
+    if diagnostics:
+        topics[contract.DIAGNOSTICS] = contract.DIAGNOSTICS_TYPE
     for suffix, type_name in contract.CONTROLLER_TYPES.items():
         topics[contract.controller_topic(suffix)] = type_name
     return topics

@@ -9,7 +9,8 @@ What ``rig run`` (realtime and lockstep), the lockstep graph engine
    encoder_node and controller_node — the executables ``ros2 run dd_rig <node>``
    starts, or the composed process — and stop them all at the end, pass or fail;
 3. :func:`run_graph`: follow the run with the :class:`rig.engines.monitor.GraphMonitor`:
-   wait for the graph, enable the plant's drives (it starts braked, ``enabled:=false``),
+   wait for the graph, enable the plant's drives (it starts braked, ``enabled:=false``,
+   and silent, ``publish_braked:=false``: the run is samples 0…N and nothing else),
    spin until the truth stamped N·T, and summarise it.
 """
 
@@ -105,6 +106,7 @@ def run_overrides(controller: dict, mode: str, n_samples: int, rate_factor: floa
         contract.PLANT_NODE: {
             "ros__parameters": {
                 "enabled": False,
+                "publish_braked": False,
                 "mode": mode,
                 "max_samples": n_samples,
                 "rate_factor": float(rate_factor),
@@ -231,7 +233,9 @@ def _follow(plan: GraphPlan, graph: Started) -> dict:
         if problem:
             return {"error": problem}
         if graph.recorder is not None:
-            rec.wait_recorder_ready(graph.recorder.popen, received=not plan.lockstep, spin=monitor.spin_once)
+            # Nothing flows before the drives are enabled (the plant's publish_braked is off):
+            # sample 0 waits for every observer's reader, the recorder's among them.
+            rec.wait_recorder_ready(graph.recorder.popen, received=False, spin=monitor.spin_once)
         problem = monitor.enable_drives()
         if problem:
             return {"error": problem}

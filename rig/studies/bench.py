@@ -148,7 +148,7 @@ def _realtime_monitor(graph, domain_id: int, duration_s: float, T_s: float) -> d
         problem = mon.wait_connected()
         if problem:
             raise RuntimeError(problem)
-        wait_recorder_ready(graph.recorder.popen, received=True, spin=mon.spin_once)
+        wait_recorder_ready(graph.recorder.popen, received=False, spin=mon.spin_once)
         problem = mon.enable_drives()
         if problem:
             raise RuntimeError(problem)
