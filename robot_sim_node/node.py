@@ -115,7 +115,7 @@ class RobotSimNode(Node):
         self.meter = PeriodMeter(robot["sample_period_s"], "timer") if self.mode == "realtime" else None
         self.diagnostics = Diagnostics(self, f"{contract.PLANT_NODE}: command input", self._report, meter=self.meter)
         self._source_timer = self.create_timer(
-            0.1, lambda: self.strict and self._check_sources(), clock=RclClock(clock_type=ClockType.STEADY_TIME)
+            0.1, self._watch_sources, clock=RclClock(clock_type=ClockType.STEADY_TIME)
         )
         if self.mode == "realtime":
             self.create_timer(robot["sample_period_s"], self._on_tick)
@@ -134,7 +134,28 @@ class RobotSimNode(Node):
         self._sources_ok = False
         self._pinned_gid = None
         self._source_problem = ""
+        self._writers_seen, self._writers_counted = {}, 0
         self._check_sources()
+
+    def _watch_sources(self):
+        """10 Hz: strict mode's check, and a warning for each new writer beside the topic's owner."""
+        if self.strict:
+            self._check_sources()
+        n = self.sub_command.get_publisher_count()
+        if n == self._writers_counted:
+            return
+        self._writers_counted = n
+        topic = self.sub_command.topic_name
+        owner = topic.rsplit("/", 1)[0]
+        for name, gid in self._command_writers():
+            if gid in self._writers_seen:
+                continue
+            self._writers_seen[gid] = name
+            if name != owner or sum(v == owner for v in self._writers_seen.values()) > 1:
+                what = "refused (strict)" if self.strict else "obeyed like the controller's"
+                self.get_logger().warning(
+                    f"another writer on {topic}: {name} (GID {gid[:16]}…); its commands are {what}"
+                )
 
     def _command_writers(self):
         """(node, endpoint GID as hex) of every writer on the command topic, sorted."""
@@ -261,6 +282,7 @@ class RobotSimNode(Node):
             "drive_enabled": self.enabled,
             "strict_command_source": self.strict,
             "strict_pinned_gid": self._pinned_gid or "",
+            "command_writers_seen": " ".join(sorted(set(self._writers_seen.values()))),
             **self.rejections.values(),
             **self.watchdog.values(),
         }

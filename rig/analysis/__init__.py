@@ -6,6 +6,7 @@ module             concern
 ``metrics``        every index, once (L², steady error, settling, …; docs/model.md §2.4)
 ``run``            a run's time series and settings history, read from its bag
 ``summary``        the indices of a loaded run, over its window and each segment
+``anomalies``      watchdog trips, dropped commands, extra command writers
 ``report``         the report, the Table-VI-style comparison and the CSV
 ``plots``          the figures (matplotlib, imported when they are drawn)
 =================  ==================================================================

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from rig.analysis.anomalies import anomaly_lines
 from rig.analysis.metrics import RIEMANN, improvement_pct, in_interval
 from rig.analysis.run import Run, match_estimates
 from rig.analysis.summary import analyze
@@ -70,7 +71,7 @@ def format_report(r: dict) -> str:
         )
     else:
         lines.append(f"velocity error:    — (no {contract.JOINT_STATES} in the bag)")
-    return "\n".join(lines + _switch_and_segment_lines(r))
+    return "\n".join(lines + _switch_and_segment_lines(r) + anomaly_lines(r.get("anomalies") or {}))
 
 
 def compare(paths, baseline=None, rule: str = RIEMANN, controller=None) -> dict:

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from rig.analysis.anomalies import anomalies
 from rig.analysis.metrics import (
     LAST_S,
     RIEMANN,
@@ -47,6 +48,7 @@ from rig.analysis.metrics import (
     tail_mean,
 )
 from rig.analysis.run import Run, load_run, match_estimates, same_settings
+from rig.bags import open_bag
 from rig.base import contract
 from rig.base.errors import AnalysisError
 
@@ -198,5 +200,13 @@ def analyze_run(run: Run, window=None, rule: str = RIEMANN) -> dict:
 
 
 def analyze(path, window=None, controller=None, robot=None, rule: str = RIEMANN) -> dict:
-    """:func:`rig.analysis.run.load_run` + :func:`analyze_run`."""
-    return analyze_run(load_run(path, controller, robot), window, rule)
+    """:func:`rig.analysis.run.load_run` + :func:`analyze_run`, and the run's ``anomalies``
+    (:func:`rig.analysis.anomalies.anomalies`: watchdog trips, dropped commands, extra writers)."""
+    run = load_run(path, controller, robot)
+    return with_anomalies(analyze_run(run, window, rule), run)
+
+
+def with_anomalies(result: dict, run: Run) -> dict:
+    """``result`` (of :func:`analyze_run`) with the ``anomalies`` of the run's bag added."""
+    result["anomalies"] = anomalies(open_bag(run.path), run.controller, run.robot["torque_limit_nm"])
+    return result

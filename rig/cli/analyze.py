@@ -12,7 +12,7 @@ from rig.analysis import metrics
 from rig.analysis.plots import write_plots
 from rig.analysis.report import compare, format_compare, format_report, write_csv
 from rig.analysis.run import load_run
-from rig.analysis.summary import analyze_run
+from rig.analysis.summary import analyze_run, with_anomalies
 from rig.base import contract
 from rig.base.errors import BagError, ConfigError
 
@@ -35,7 +35,7 @@ def _error(exc) -> int:
 def cmd_analyze(args) -> int:
     try:
         run = load_run(args.bag, args.controller, args.robot)
-        result = analyze_run(run, args.window, args.rule)
+        result = with_anomalies(analyze_run(run, args.window, args.rule), run)
         files = []
         if args.csv:
             write_csv(run, args.csv, args.window)

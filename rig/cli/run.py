@@ -80,6 +80,12 @@ def register(sub) -> None:
         "holds, printed at the start and in the summary; pass $ROS_DOMAIN_ID to use the shell's)",
     )
     p.add_argument("--log-dir", type=Path, default=None, help="where the nodes' logs go (default: a temp folder)")
+    p.add_argument(
+        "--strict",
+        action="store_true",
+        help="the plant obeys only the command topic's owner node, the writer pinned first, from the start "
+        "(strict_command_source; a second writer then stops the drives: docs/reliability.md)",
+    )
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     p.set_defaults(func=cmd_run)
 
@@ -99,6 +105,7 @@ def settings_of(args) -> RunSettings:
         record=not args.no_record,
         domain_id=args.domain_id,
         log_dir=args.log_dir,
+        strict=args.strict,
     )
 
 
@@ -113,7 +120,13 @@ def cmd_run(args) -> int:
     summary = execute(run)
     if summary.get("error"):
         print(f"rig run: {summary['error']}", file=sys.stderr)
-        if summary.get("bag_kept"):
+        if summary.get("bag_recover"):
+            print(
+                f"rig run: the bag of the run so far is kept in {summary['bag_kept']}, unfinished: "
+                f"`{summary['bag_recover']}` rebuilds it",
+                file=sys.stderr,
+            )
+        elif summary.get("bag_kept"):
             print(f"rig run: the bag of the run so far is kept in {summary['bag_kept']}", file=sys.stderr)
         return 1
     if args.json:
@@ -129,7 +142,7 @@ def cmd_run(args) -> int:
 def print_summary(s: dict, robot: dict) -> None:
     """The run's summary as a table: final error [deg], peak and limit torque [N·m] per joint."""
     print(
-        f"law {s['law']}  target {s['target_deg']} deg  {s['samples']} samples "
+        f"law {s['law']}  target {s['target_deg']} deg  {s['samples']} steps, samples 0…{s['samples']} "
         f"({s['samples'] * robot['sample_period_s']:.3f} s)"
         + (f"  domain id {s['domain_id']}" if s.get("domain_id") is not None else "")
     )
@@ -138,3 +151,17 @@ def print_summary(s: dict, robot: dict) -> None:
         robot["joint_names"], s["final_error_deg"], s["peak_torque_nm"], robot["torque_limit_nm"]
     ):
         print(f"{name:<10}{e:>20.4f}{t:>20.3f}{lim:>14.1f}")
+    print_extra_writers(s)
+
+
+def print_extra_writers(s: dict) -> None:
+    """A line naming every node besides the controller that wrote on the command topic, and what it applied."""
+    if not s.get("extra_writers"):
+        return
+    a = (s.get("analysis") or {}).get("anomalies") or {}
+    applied = (
+        f": {a['foreign_commands']} commands not the controller's, applied in {a['samples_applying_foreign']} samples"
+        if "foreign_commands" in a
+        else ""
+    )
+    print(f"extra writers on the command topic: {' '.join(s['extra_writers'])}{applied}")

@@ -243,6 +243,7 @@ def _follow(plan: GraphPlan, graph: Started) -> dict:
         problem = monitor.spin_until(lambda: truth.last_q_rad is not None, budget_s, f"sample {plan.n_samples}")
         if problem:
             return {"error": f"{problem} ({truth.count} of {plan.n_samples} samples)"}
+        extra_writers = monitor.watch_writers(period_s=0.0)  # nodes besides the controller that commanded
         if graph.recorder is not None and plan.lockstep:
             # While the writers and the monitor's readers still live: the graph still
             # finishes sample N (its outputs wait for every observer), and DDS repairs
@@ -256,6 +257,7 @@ def _follow(plan: GraphPlan, graph: Started) -> dict:
         "peak_torque_nm": [float(v) for v in truth.peak_nm],
         "samples": plan.n_samples,
         "samples_seen": truth.count,
+        "extra_writers": extra_writers,
         "mode": plan.mode,
         "robot": plan.robot["name"],
         "joints": plan.robot["joint_names"],

@@ -21,6 +21,7 @@ from pathlib import Path
 
 from rig.analysis import analyze
 from rig.bags import default_output
+from rig.base import contract
 from rig.base.errors import ConfigError
 from rig.base.processes import check_domain_id, pick_domain_id
 from rig.engines import batch, calibration
@@ -61,6 +62,9 @@ class RunSettings:
         ROS_DOMAIN_ID of every process (None: a free one in 100–199).
     log_dir : Path or None
         Where the nodes' logs go (None: a new temporary folder, kept).
+    strict : bool
+        The plant's ``strict_command_source`` from its start (graph modes): commands only
+        from the command topic's owner node, the writer pinned first (docs/reliability.md).
     """
 
     config: str = DEFAULT_CONFIG
@@ -75,6 +79,7 @@ class RunSettings:
     record: bool = True
     domain_id: int | None = None
     log_dir: Path | None = None
+    strict: bool = False
 
     def __post_init__(self):
         if not (self.duration_s > 0 and math.isfinite(self.duration_s)):
@@ -134,14 +139,26 @@ def execute(run: ResolvedRun) -> dict:
     """
     summary = _run_batch(run) if run.settings.mode == "batch" else _run_graph(run)
     if summary.get("error"):
-        bag = run.bag_dir
-        summary["bag_kept"] = str(bag) if bag is not None and (bag / "metadata.yaml").exists() else None
+        summary.update(kept_bag(run.bag_dir))
         return summary
     summary["calibration"] = run.calibration_file
     if run.bag_dir is not None:
         summary["bag"] = str(run.bag_dir)
         summary["analysis"] = analyze(run.bag_dir)
     return summary
+
+
+def kept_bag(bag: Path | None) -> dict:
+    """What is left of a failed run's bag: ``bag_kept`` (the folder, or None) and
+    ``bag_recover`` (the command that rebuilds it when its recorder was killed before it
+    finished the file, i.e. there is an ``.mcap`` but no ``metadata.yaml``; else None)."""
+    if bag is None or not bag.is_dir():
+        return {"bag_kept": None, "bag_recover": None}
+    if (bag / "metadata.yaml").exists():
+        return {"bag_kept": str(bag), "bag_recover": None}
+    if any(bag.glob("*.mcap")):
+        return {"bag_kept": str(bag), "bag_recover": f"rig recover {bag}"}
+    return {"bag_kept": None, "bag_recover": None}
 
 
 def _run_batch(run: ResolvedRun) -> dict:
@@ -172,6 +189,8 @@ def _run_graph(run: ResolvedRun) -> dict:
             extra = calibration.node_parameters(
                 robot, run.plant_overrides, run.plant_overrides.get("gravity_nm"), Path(folder)
             )
+        for node, params in strict_parameters(settings).items():
+            extra[node] = {**extra.get(node, {}), **params}
         plan = GraphPlan(
             cfg_path=run.cfg_path,
             robot=robot,
@@ -188,6 +207,13 @@ def _run_graph(run: ResolvedRun) -> dict:
         summary = run_graph(plan)
     summary["domain_id"] = run.domain_id
     return summary
+
+
+def strict_parameters(settings: RunSettings) -> dict:
+    """The plant's parameters for ``settings.strict`` (none without it), merged into the run's overrides."""
+    if not settings.strict:
+        return {}
+    return {contract.PLANT_NODE: {"strict_command_source": True}}
 
 
 def launch(settings: RunSettings) -> dict:

@@ -15,6 +15,7 @@ matched. rclpy is imported only when a monitor starts.
 
 from __future__ import annotations
 
+import sys
 import time
 from typing import Self
 
@@ -84,6 +85,9 @@ class GraphMonitor:
         self.commands = 0
         self.node = self.executor = None
         self._subscribed = set()
+        #: Every node seen writing on the command topic that drives the arm → first seen [wall s].
+        self.command_writers: dict = {}
+        self._writers_checked_s = 0.0
 
     def __enter__(self) -> Self:
         import rclpy
@@ -156,6 +160,7 @@ class GraphMonitor:
         deadline = time.monotonic() + timeout_s
         while not cond():
             self.spin_once(step_s)
+            self.watch_writers()
             problem = self.problem()
             if problem:
                 return problem
@@ -163,6 +168,26 @@ class GraphMonitor:
                 logs = self.children[0].log_path.parent if self.children and self.children[0].log_path else "-"
                 return f"timed out waiting for {what}; node logs in {logs}"
         return None
+
+    def watch_writers(self, topic: str = contract.DEFAULT_COMMAND_TOPIC, period_s: float = 0.25) -> list:
+        """Every ``period_s``: the writers on the command topic; a line on stderr for each one
+        beyond the topic's owner node when it appears. Returns the extra writers seen so far."""
+        now = time.monotonic()
+        if now - self._writers_checked_s >= period_s:
+            self._writers_checked_s = now
+            owner = topic.rsplit("/", 1)[0]
+            for info in self.node.get_publishers_info_by_topic(topic):
+                name = f"{info.node_namespace.rstrip('/')}/{info.node_name}"
+                if name not in self.command_writers:
+                    self.command_writers[name] = now
+                    if name != owner:
+                        print(
+                            f"rig run: warning: {name} also writes on {topic}, the topic that drives the arm "
+                            f"(besides {owner}); the plant obeys its commands",
+                            file=sys.stderr,
+                            flush=True,
+                        )
+        return [n for n in self.command_writers if n != topic.rsplit("/", 1)[0]]
 
     def spin_for(self, duration_s: float, step_s: float = 0.01) -> float:
         """Spin for ``duration_s`` of wall time; returns the wall time it took [s]."""

@@ -5,6 +5,14 @@ ExternalShutdownException on SIGINT/SIGTERM, the EventsExecutor driven by
 ``spin_once`` so that it notices the shutdown. A configuration error ends the process
 with its one-line message and exit code 2, without a traceback.
 
+SIGINT and SIGTERM are the rig's own (:class:`StopSignals`), not rclpy's: rclpy's handler
+invalidates the context at once, and a timer or subscription callback the executor still
+runs then fails to publish ("publisher's context is invalid": a FATAL line and a traceback
+in every node's log after any stop, also after a peer's death). Here a signal while
+spinning only ends the spin loop; the nodes are destroyed and rclpy shut down after it,
+and the process logs one line. A signal while the nodes are still being built interrupts
+the build (KeyboardInterrupt), as before.
+
 Before spinning, every object built so far is moved out of the garbage collector's sight
 (``gc.freeze``) and the young-generation threshold raised, so that a collection pass
 (which walks every tracked object) does not land inside a 2.5 ms period; the nodes'
@@ -14,6 +22,7 @@ per-message garbage is acyclic and freed by reference counting.
 from __future__ import annotations
 
 import gc
+import signal
 import sys
 import time
 
@@ -33,8 +42,10 @@ def run_nodes(nodes_factory, args=None) -> int:
     """Create the nodes with ``nodes_factory()`` and spin them under one executor until shutdown."""
     import rclpy
     from rclpy.executors import ExternalShutdownException
+    from rclpy.signals import SignalHandlerOptions
 
-    rclpy.init(args=args)
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = StopSignals()
     nodes = []
     try:
         try:
@@ -55,15 +66,42 @@ def run_nodes(nodes_factory, args=None) -> int:
         gc.collect()
         gc.freeze()
         gc.set_threshold(*GC_THRESHOLD)
-        spin_until_shutdown(executor)
+        stop.spinning = True
+        spin_until_shutdown(executor, stop=stop)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        stop.spinning = True  # a second signal while the nodes are destroyed (a bag finished) is ignored
+        if stop.received and nodes:
+            print(f"[{nodes[0].get_name()}] {stop.received}: stopping", file=sys.stderr, flush=True)
         for node in nodes:
             node.destroy_node()
         if rclpy.ok():
             rclpy.shutdown()
+        stop.restore()
     return 0
+
+
+class StopSignals:
+    """SIGINT/SIGTERM handlers for a node process: while spinning, a signal only asks the
+    spin loop to end (``received`` names it); before, it interrupts (KeyboardInterrupt)."""
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+    def __init__(self):
+        self.spinning = False
+        self.received = ""
+        self._previous = {sig: signal.signal(sig, self._on_signal) for sig in self.SIGNALS}
+
+    def _on_signal(self, signum, _frame) -> None:
+        self.received = signal.Signals(signum).name
+        if not self.spinning:
+            raise KeyboardInterrupt
+
+    def restore(self) -> None:
+        """Put the handlers that were there before back."""
+        for sig, handler in self._previous.items():
+            signal.signal(sig, handler)
 
 
 def make_executor():
@@ -77,17 +115,17 @@ def make_executor():
     return EventsExecutor()
 
 
-def spin_until_shutdown(executor, timeout_s: float = 0.1) -> None:
-    """Spin ``executor`` until rclpy shuts down; SIGINT/SIGTERM end it quietly.
+def spin_until_shutdown(executor, timeout_s: float = 0.1, stop: StopSignals | None = None) -> None:
+    """Spin ``executor`` until rclpy shuts down or ``stop`` received a signal; SIGINT/SIGTERM end it quietly.
 
     ``spin_once`` with a timeout rather than ``spin``: the EventsExecutor notices the
-    shutdown of the context only between two calls.
+    shutdown of the context (and Python runs a signal handler) only between two calls.
     """
     import rclpy
     from rclpy.executors import ExternalShutdownException
 
     try:
-        while rclpy.ok():
+        while rclpy.ok() and not (stop is not None and stop.received):
             executor.spin_once(timeout_sec=timeout_s)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

@@ -3,6 +3,7 @@
 import json
 import os
 import signal
+import subprocess
 import tempfile
 from pathlib import Path
 
@@ -62,6 +63,40 @@ def test_killed_controller_ends_rig_run_non_zero_naming_it_and_keeps_the_bag(gra
     assert "bag of the run so far is kept" in err
     assert analyze(bag)["topics"][contract.TRUE_JOINT_STATES] > 200
     for name in (contract.PLANT_NODE, contract.ESTIMATOR_NODE, "rig"):
+        assert processes_on_domain(graph.domain_id, name) == [], f"{name} left running"
+    # the survivors' shutdown after their peer's death: no traceback, no FATAL in their logs
+    for name in (contract.PLANT_NODE, contract.ESTIMATOR_NODE):
+        log = (tmp_path / "logs" / f"{name}.log").read_text()
+        assert "Traceback" not in log and "FATAL" not in log and "context is invalid" not in log, log[-2000:]
+
+
+def test_killed_recorder_ends_rig_run_saying_the_bag_is_kept_and_how_to_rebuild_it(graph, tmp_path):
+    bag = tmp_path / "bag"
+    run = popen(
+        rig_command("run", "--duration", "60", "--bag", str(bag), "--domain-id", str(graph.domain_id)), rig_env()
+    )
+    try:
+        graph.rclpy_node()
+        efforts = graph.collect(JointState, contract.TRUE_JOINT_STATES, lambda m: np.array(m.effort))
+        graph.wait(lambda: run.poll() is not None or len(efforts) > 400, timeout_s=60, what="the run under way")
+        assert run.poll() is None, run.communicate()
+        pids = [
+            p
+            for p in processes_on_domain(graph.domain_id)
+            if "rig.bags.recorder" in Path(f"/proc/{p}/cmdline").read_text()
+        ]
+        assert len(pids) == 1, pids
+        os.kill(pids[0], signal.SIGKILL)
+        _, err = run.communicate(timeout=60)
+    finally:
+        kill(run)
+    assert run.returncode == 1, err
+    assert "recorder was killed by signal 9" in err, err
+    assert f"rig recover {bag}" in err and str(bag) in err, err
+    assert not (bag / "metadata.yaml").exists()
+    subprocess.run(rig_command("recover", str(bag)), check=True, capture_output=True, timeout=60)
+    assert analyze(bag)["topics"][contract.TRUE_JOINT_STATES] > 200
+    for name in (contract.PLANT_NODE, contract.ESTIMATOR_NODE, contract.CONTROLLER_NODE, "rig"):
         assert processes_on_domain(graph.domain_id, name) == [], f"{name} left running"
 
 
