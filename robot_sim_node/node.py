@@ -14,9 +14,11 @@ every output waits for before it goes out (lockstep; realtime sample 0 without
 ``max_samples`` steps (0 = no limit) the plant stops stepping and, once sample N is out,
 publishing: a run is samples 0…N, each once (no frozen tail).
 In realtime with ``publish_braked`` (default) the braked plant publishes its held sample
-every period (a test graph runs braked); without it (``rig run``) nothing goes out until
-the drives are enabled, then sample 0 once every reader is matched, so that a bag holds no
-braked sample stamped 0 before the run.
+every period (a test graph runs braked); without it (``rig run``) only the counts go out
+while braked (the estimator and the controller already run, every connection is warm),
+and the truth starts with sample 0 once the drives are enabled and every reader is
+matched; the recorder leaves out what came before that first truth sample, so that a bag
+holds no braked sample before the run.
 
 Parameters (``robot_sim_node/parameters.py``, ``docs/parameters.md``): ``robot``,
 ``substeps``, ``friction_scale``, ``seed`` and the stochastic
@@ -245,6 +247,8 @@ class RobotSimNode(Node):
         if not self.enabled:
             if self.publish_braked:
                 self._publish_sample()
+            elif not self._sample0_out:
+                self._publish_counts()  # the estimator and controller run on the braked counts
             return False
         if not self._sample0_out:
             if self.publish_braked or self._outputs_matched():
@@ -320,7 +324,10 @@ class RobotSimNode(Node):
             contract.ns_to_stamp(t_ns, self.msg_clock.clock)
             self.pub_clock.publish(self.msg_clock)
         self.pub_truth.publish(self.enc_truth.encode(t_ns, p.q.tolist(), p.qd.tolist(), p.tau_applied.tolist()))
-        self.pub_counts.publish(self.enc_counts.encode(quantize(p.q, self.robot["counts_per_rev"]).tolist()))
+        self._publish_counts()
+
+    def _publish_counts(self):
+        self.pub_counts.publish(self.enc_counts.encode(quantize(self.plant.q, self.robot["counts_per_rev"]).tolist()))
 
     def _lockstep_start(self):
         if self.enabled and self._outputs_matched() and self.pub_clock.get_subscription_count() >= self.observers:

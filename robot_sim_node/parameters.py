@@ -61,8 +61,8 @@ TABLE = Table(
             "publish_braked",
             "bool",
             True,
-            "realtime: publish the held sample every period while the brake is on; false: nothing "
-            "until enabled, then sample 0 once every reader is matched (`rig run`: the bag holds exactly the run)",
+            "realtime: publish the held sample every period while the brake is on; false: only its counts, "
+            "and the truth from sample 0 on once enabled and every reader is matched (`rig run`)",
             scope="run",
         ),
         Param(

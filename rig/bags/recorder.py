@@ -39,7 +39,8 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from rig.bags.qos import qos_from_profile
-from rig.bags.recording import RECEIVED_KEY, RecorderSettings, default_topics, is_controller_topic, is_latched_topic
+from rig.bags.recording import (BEFORE_START_KEY, RECEIVED_KEY, RecorderSettings, default_topics, is_controller_topic,
+                                is_latched_topic, is_sample_topic)
 from rig.bags.writer import BagWriter, check_new_bag_dir
 from rig.base import contract
 from rig.base.errors import BagError
@@ -86,6 +87,8 @@ class Recorder(Node):
         self.subs = {}          # topic → (subscription, (reliability, durability))
         self.types = {}         # topic → type name
         self.received = {}      # topic → messages the callbacks received
+        self.started = settings.start_topic is None
+        self.before_start = {}  # topic → messages left out before the start topic's first
         self.initial = default_topics(diagnostics=not settings.use_sim_time)
         for name, type_name in self.initial.items():
             if self.only is None or name in self.only:
@@ -135,12 +138,27 @@ class Recorder(Node):
                 self._subscribe(name, types[0], *policies)
 
     def _on_message(self, name: str, data: bytes) -> None:
+        if self._before_start(name):
+            return
         self.received[name] = self.received.get(name, 0) + 1  # counted on receipt, before the writer
         t_ns = self.get_clock().now().nanoseconds
         if name not in self.writer.topics:
             offered = [qos_from_profile(p.qos_profile) for p in self.get_publishers_info_by_topic(name)]
             self.writer.add_topic(name, self.types[name], offered)
         self.writer.write(name, t_ns, data, t_ns)
+
+    def _before_start(self, name: str) -> bool:
+        """Whether a message on ``name`` comes before the run (``settings.start_topic``) and is left out."""
+        start = self.settings.start_topic
+        if start is None or self.started:
+            return False
+        if name == start:
+            self.started = True
+            return False
+        if is_sample_topic(name):
+            self.before_start[name] = self.before_start.get(name, 0) + 1
+            return True
+        return False
 
     def _flush(self) -> None:
         self.writer.flush()
@@ -163,6 +181,9 @@ class Recorder(Node):
         # Beside what the writer wrote (the topics' message_count): equal unless the
         # recorder lost something it had.
         self.writer.custom_data[RECEIVED_KEY] = json.dumps(dict(sorted(self.received.items())), separators=(",", ":"))
+        if self.before_start:
+            self.writer.custom_data[BEFORE_START_KEY] = json.dumps(dict(sorted(self.before_start.items())),
+                                                                  separators=(",", ":"))
         return self.writer.close()
 
     def destroy_node(self) -> None:

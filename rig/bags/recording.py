@@ -18,11 +18,13 @@ from pathlib import Path
 
 from rig.base import contract
 
-__all__ = ["RECEIVED_KEY", "RecorderSettings", "default_output", "default_topics", "is_controller_topic",
-           "is_latched_topic", "received_counts"]
+__all__ = ["BEFORE_START_KEY", "RECEIVED_KEY", "RecorderSettings", "default_output", "default_topics",
+           "is_controller_topic", "is_latched_topic", "is_sample_topic", "received_counts"]
 
 #: metadata.yaml custom_data key: JSON {topic: messages the recorder's callbacks received}.
 RECEIVED_KEY = "dd_rig.recorder_received"
+#: metadata.yaml custom_data key: JSON {topic: messages left out before the start topic's first one}.
+BEFORE_START_KEY = "dd_rig.recorder_before_start"
 EXTRA_TYPES = {
     contract.PARAMETER_EVENTS: "rcl_interfaces/msg/ParameterEvent",
     contract.ROSOUT: "rcl_interfaces/msg/Log",
@@ -53,6 +55,11 @@ class RecorderSettings:
     discovery_period_s, flush_period_s, status_period_s : float
         Wall-time periods [s] of graph discovery, of flushing the bag to the OS and of
         the status file's update.
+    start_topic : str or None
+        Leave out the messages of the sample topics (:func:`is_sample_topic`) that arrive
+        before the first message on this topic (``rig run`` in realtime: the truth, which
+        starts at the run's sample 0, while the braked plant's counts already run the
+        estimator and the controller).
     """
 
     output: str
@@ -65,6 +72,7 @@ class RecorderSettings:
     discovery_period_s: float = 0.5
     flush_period_s: float = 0.1
     status_period_s: float = 0.05
+    start_topic: str | None = None
 
     def to_json(self) -> str:
         return json.dumps({**asdict(self), "output": str(self.output),
@@ -95,6 +103,14 @@ def is_controller_topic(name: str, type_name: str) -> bool:
     """``/<ns>/<node>/torque_command`` etc. with the contract's type."""
     last = name.rsplit("/", 1)[-1]
     return name.count("/") >= 2 and CONTROLLER_SUFFIXES.get(last) == type_name
+
+
+def is_sample_topic(name: str) -> bool:
+    """A topic with one message per sample from the counts on: counts, estimate, a controller's torques."""
+    last = name.rsplit("/", 1)[-1]
+    return name in (contract.ENCODER_COUNTS, contract.JOINT_STATES) or (
+        name.count("/") >= 2 and last in ("torque_command", "torque_raw")
+    )
 
 
 def is_latched_topic(name: str) -> bool:

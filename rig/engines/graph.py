@@ -10,7 +10,8 @@ What ``rig run`` (realtime and lockstep), the lockstep graph engine
    starts, or the composed process — and stop them all at the end, pass or fail;
 3. :func:`run_graph`: follow the run with the :class:`rig.engines.monitor.GraphMonitor`:
    wait for the graph, enable the plant's drives (it starts braked, ``enabled:=false``,
-   and silent, ``publish_braked:=false``: the run is samples 0…N and nothing else),
+   and publishes only its counts, ``publish_braked:=false``; the recorder leaves out what
+   came before the truth's sample 0: the bag is samples 0…N and nothing else),
    spin until the truth stamped N·T, and summarise it.
 """
 
@@ -33,6 +34,8 @@ from rig.engines.monitor import GraphMonitor
 NODES = (contract.PLANT_NODE, contract.ESTIMATOR_NODE, contract.CONTROLLER_NODE)
 #: Time the run has, beyond 4× its simulated length, to reach its last sample [s].
 RUN_TIMEOUT_MARGIN_S = 30.0
+#: Topics that flow while the plant of a realtime run is braked (its counts and what they cause).
+PRIMED_TOPICS = (contract.ENCODER_COUNTS, contract.JOINT_STATES, contract.DEFAULT_COMMAND_TOPIC)
 #: Topics that carry one message per sample (what the recorder is drained of).
 SAMPLE_TOPICS = (
     contract.TRUE_JOINT_STATES,
@@ -166,7 +169,12 @@ def started_graph(plan: GraphPlan):
             log_path = plan.log_dir / "recorder.log"
             with open(log_path, "wb") as log:
                 proc = rec.start_recorder_process(
-                    plan.bag_dir, env=env, use_sim_time=plan.lockstep, stdout=log, stderr=log
+                    plan.bag_dir,
+                    env=env,
+                    use_sim_time=plan.lockstep,
+                    start_topic=None if plan.lockstep else contract.TRUE_JOINT_STATES,
+                    stdout=log,
+                    stderr=log,
                 )
             graph.recorder = Child("recorder", proc, log_path)
         ros_args = ["--ros-args", "--params-file", str(plan.cfg_path), "--params-file", str(overrides)]
@@ -233,9 +241,12 @@ def _follow(plan: GraphPlan, graph: Started) -> dict:
         if problem:
             return {"error": problem}
         if graph.recorder is not None:
-            # Nothing flows before the drives are enabled (the plant's publish_braked is off):
-            # sample 0 waits for every observer's reader, the recorder's among them.
+            # The truth starts with sample 0 (the plant's publish_braked is off), which waits for
+            # every observer's reader, the recorder's among them; in realtime the braked counts,
+            # estimates and commands already flow: one received on each proves both directions.
             rec.wait_recorder_ready(graph.recorder.popen, received=False, spin=monitor.spin_once)
+            if not plan.lockstep:
+                rec.wait_recorder_ready(graph.recorder.popen, PRIMED_TOPICS, spin=monitor.spin_once)
         problem = monitor.enable_drives()
         if problem:
             return {"error": problem}

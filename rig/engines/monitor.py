@@ -7,10 +7,10 @@ costs as little CPU as it can on a machine the nodes share, and hands each messa
 its arrival time (``time.perf_counter_ns``) to the caller's handler.
 
 Connected means: the counts, estimate and command topics each have their publisher and
-the graph's own reader (plus this monitor's subscription when it has one), and the truth
-topic has its publisher. Nothing flows before the drives are enabled (the plant of a
-run does not publish braked samples); the plant's sample 0 waits until every reader is
-matched. rclpy is imported only when a monitor starts.
+the graph's own reader (plus this monitor's subscription when it has one), the truth
+topic has its publisher and, in realtime, a first command has arrived (the controller
+already acts on the braked counts; the truth starts with sample 0, once the drives are
+enabled). rclpy is imported only when a monitor starts.
 """
 
 from __future__ import annotations
@@ -141,7 +141,7 @@ class GraphMonitor:
         for topic in READ_IN_GRAPH:
             if node.count_publishers(topic) < 1 or node.count_subscribers(topic) < 1 + (topic in self._subscribed):
                 return False
-        return node.count_publishers(contract.TRUE_JOINT_STATES) >= 1
+        return node.count_publishers(contract.TRUE_JOINT_STATES) >= 1 and (self.commands > 0 or self.mode == "lockstep")
 
     def problem(self):
         """A one-line account of the first process that ended, or None while all run."""
