@@ -183,7 +183,7 @@ class GraphMonitor:
                     if name != owner:
                         print(
                             f"rig run: warning: {name} also writes on {topic}, the topic that drives the arm "
-                            f"(besides {owner}); the plant obeys its commands",
+                            f"(besides {owner}); the analysis counts its commands",
                             file=sys.stderr,
                             flush=True,
                         )

@@ -91,7 +91,9 @@ def test_every_bag_kind_is_read_whole_by_anyreader_and_holds_exactly_the_run(dom
         summary = summaries[kind]
         assert stamps == [k * PERIOD_NS for k in range(N + 1)], (kind, len(stamps), stamps[:3], stamps[-3:])
         assert summary["analysis"]["samples"] == N + 1 == summary["samples"] + 1, kind
-        assert counts[contract.ENCODER_COUNTS] == N + 1, kind
+        # realtime: sample 0's counts may reach the recorder just before its truth, which starts the record
+        allowed = (N, N + 1) if kind == "realtime" else (N + 1,)
+        assert counts[contract.ENCODER_COUNTS] in allowed, (kind, counts)
     # /diagnostics is in the realtime record; lockstep bags leave the wall-timed topic out
     assert metadata_counts(tmp_path / "realtime").get(contract.DIAGNOSTICS, 0) >= 1
     assert contract.DIAGNOSTICS not in metadata_counts(tmp_path / "lockstep")
