@@ -167,7 +167,9 @@ class Recorder(Node):
         """Publishers matched and messages received per topic, into the status file when they change."""
         status = {
             "matched": {name: sub.get_publisher_count() for name, (sub, _) in sorted(self.subs.items())},
-            "received": {name: info.count for name, info in sorted(self.writer.topics.items())},
+            # what was written, plus what came before the start (it proves the topic flows)
+            "received": dict(sorted({**self.before_start, **{name: info.count + self.before_start.get(name, 0)
+                                                            for name, info in self.writer.topics.items()}}.items())),
         }
         if status != self._status:
             self._status = status
