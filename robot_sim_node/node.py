@@ -8,11 +8,18 @@ to k+1 only when the command computed from sample k arrives (the chain estimator
 controller answers every sample with exactly one command), as fast as the graph goes
 or paced by ``rate_factor``. Sample 0 goes out once the drives are enabled and the
 counts and command topics are matched, so no message falls into an unmatched topic.
-``observers`` (lockstep) is the number of readers besides the graph's own (the
-recorder in ``rig run``) that every output waits for before it goes out; /clock goes out
-only while someone reads it (no rig node does). The truth is stamped with
-the simulated time k·T in both modes; after
-``max_samples`` steps (0 = no limit) the plant stops stepping.
+``observers`` is the number of readers besides the graph's own (the recorder in
+``rig run``) that every output waits for before it goes out (lockstep; realtime sample 0
+without ``publish_braked``); /clock goes out only while someone reads it (no rig node
+does). The truth is stamped with the simulated time k·T in both modes; after
+``max_samples`` steps (0 = no limit) the plant stops stepping and, once sample N is out,
+publishing: a run is samples 0…N, each once (no frozen tail).
+In realtime with ``publish_braked`` (default) the braked plant publishes its held sample
+every period (a test graph runs braked); without it (``rig run``) only the counts go out
+while braked (the estimator and the controller already run, every connection is warm),
+and the truth starts with sample 0 once the drives are enabled and every reader is
+matched; the recorder leaves out what came before that first truth sample, so that a bag
+holds no braked sample before the run.
 
 Parameters (``robot_sim_node/parameters.py``, ``docs/parameters.md``): ``robot``,
 ``substeps``, ``friction_scale``, ``seed`` and the stochastic
@@ -74,6 +81,8 @@ class RobotSimNode(Node):
         _, self.observers, qos = run_mode(values)
         self.mode = values["mode"]
         self.rate_factor, self.max_samples = values["rate_factor"], values["max_samples"]
+        self.publish_braked = values["publish_braked"]
+        self._sample0_out = self._run_over = False
         model = build_model(robot)
         model.gravity_nm = np.asarray(values["gravity_nm"], dtype=float)
         sizes = {name: values[name] for name in influences.NAMES}
@@ -111,7 +120,7 @@ class RobotSimNode(Node):
         self.meter = PeriodMeter(robot["sample_period_s"], "timer") if self.mode == "realtime" else None
         self.diagnostics = Diagnostics(self, f"{contract.PLANT_NODE}: command input", self._report, meter=self.meter)
         self._source_timer = self.create_timer(
-            0.1, lambda: self.strict and self._check_sources(), clock=RclClock(clock_type=ClockType.STEADY_TIME)
+            0.1, self._watch_sources, clock=RclClock(clock_type=ClockType.STEADY_TIME)
         )
         if self.mode == "realtime":
             self.create_timer(robot["sample_period_s"], self._on_tick)
@@ -167,6 +176,7 @@ class RobotSimNode(Node):
         self._sources_ok = False
         self._pinned_gid = None
         self._source_problem = ""
+        self._writers_seen, self._writers_counted = {}, 0
         self._check_sources()
 
     def _init_switches(self, values):
@@ -190,6 +200,26 @@ class RobotSimNode(Node):
             result = self.set_parameters([Parameter(entry.name, value=value)])[0]
             if not result.successful:
                 self.get_logger().error(f"switch {entry.text} refused: {result.reason}")
+
+    def _watch_sources(self):
+        """10 Hz: strict mode's check, and a warning for each new writer beside the topic's owner."""
+        if self.strict:
+            self._check_sources()
+        n = self.sub_command.get_publisher_count()
+        if n == self._writers_counted:
+            return
+        self._writers_counted = n
+        topic = self.sub_command.topic_name
+        owner = topic.rsplit("/", 1)[0]
+        for name, gid in self._command_writers():
+            if gid in self._writers_seen:
+                continue
+            self._writers_seen[gid] = name
+            if name != owner or sum(v == owner for v in self._writers_seen.values()) > 1:
+                what = "refused (strict)" if self.strict else "obeyed like the controller's"
+                self.get_logger().warning(
+                    f"another writer on {topic}: {name} (GID {gid[:16]}…); its commands are {what}"
+                )
 
     def _command_writers(self):
         """(node, endpoint GID as hex) of every writer on the command topic, sorted."""
@@ -258,6 +288,8 @@ class RobotSimNode(Node):
 
     def _on_tick(self):
         self.meter.tick()
+        if not self._tick_runs():
+            return
         if self.watchdog.tick():
             self.get_logger().error(
                 f"no valid command for {self.watchdog.since} samples: drives disabled (zero torque); "
@@ -269,6 +301,42 @@ class RobotSimNode(Node):
         if may_step:
             self.plant.step(self.draws.noisy_command(command))
         self._publish_sample()
+
+    def _tick_runs(self) -> bool:
+        """Realtime: whether this tick steps (and publishes) a sample of the run.
+
+        Braked: only with ``publish_braked`` (the held sample again). Once enabled, the first
+        tick publishes sample 0 when the outputs are matched (without ``publish_braked``) and
+        steps nothing; after sample N nothing more goes out and the watchdog rests.
+        """
+        if not self.enabled:
+            if self.publish_braked:
+                self._publish_sample()
+            elif not self._sample0_out:
+                self._publish_counts()  # the estimator and controller run on the braked counts
+            return False
+        if not self._sample0_out:
+            if self.publish_braked or self._outputs_matched():
+                self._sample0_out = True
+                if self.plant.k == 0 and not self.publish_braked:
+                    self._publish_sample()
+                    return False
+            else:
+                return False
+        if self.max_samples and self.plant.k >= self.max_samples:
+            if not self._run_over:
+                self._run_over = True
+                self.diagnostics.publish()  # the final account of the run, at once
+            return False
+        return True
+
+    def _outputs_matched(self) -> bool:
+        """The counts and truth writers matched by every reader, and a command writer matched."""
+        return (
+            self.pub_counts.get_subscription_count() >= 1 + self.observers
+            and self.pub_truth.get_subscription_count() >= self.observers
+            and self.sub_command.get_publisher_count() >= 1
+        )
 
     def _report(self):
         topic = self.sub_command.topic_name
@@ -283,6 +351,7 @@ class RobotSimNode(Node):
             "drive_enabled": self.enabled,
             "strict_command_source": self.strict,
             "strict_pinned_gid": self._pinned_gid or "",
+            "command_writers_seen": " ".join(sorted(set(self._writers_seen.values()))),
             **self.rejections.values(),
             **self.watchdog.values(),
         }
@@ -319,16 +388,13 @@ class RobotSimNode(Node):
         if self.mode == "lockstep":
             self.out_clock.publish(self.enc_clock.encode(t_ns))
         self.pub_truth.publish(self.enc_truth.encode(t_ns, p.q.tolist(), p.qd.tolist(), p.tau_applied.tolist()))
-        self.pub_counts.publish(self.enc_counts.encode(quantize(p.q, self.robot["counts_per_rev"]).tolist()))
+        self._publish_counts()
+
+    def _publish_counts(self):
+        self.pub_counts.publish(self.enc_counts.encode(quantize(self.plant.q, self.robot["counts_per_rev"]).tolist()))
 
     def _lockstep_start(self):
-        if (
-            self.enabled
-            and self.pub_counts.get_subscription_count() >= 1 + self.observers
-            and self.pub_truth.get_subscription_count() >= self.observers
-            and self.pub_clock.get_subscription_count() >= self.observers
-            and self.sub_command.get_publisher_count() >= 1
-        ):
+        if self.enabled and self._outputs_matched() and self.pub_clock.get_subscription_count() >= self.observers:
             self._start_timer.cancel()
             self.started = True
             self._wall0 = time.monotonic()

@@ -7,7 +7,10 @@ private topics of every controller (found by graph discovery, re-checked every
 once so that nothing of the start of a run is missed. Like rosbag2, it adapts each
 subscription's reliability and durability to what the publishers offer (so the latched
 controller status, transient-local, is received even when it was published before the
-recorder started) and records the offered QoS profiles in the bag.
+recorder started) and records the offered QoS profiles in the bag: those of the
+publishers present at a topic's first message, written once into both the MCAP
+channel's metadata and ``metadata.yaml`` (a reader such as rosbags' AnyReader skips a
+topic whose two records differ).
 
 The log time of a message is the node's ROS clock at receipt: wall time, or simulated
 time when the node runs with ``use_sim_time``. The publish time is the receipt time too:
@@ -36,7 +39,8 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from rig.bags.qos import qos_from_profile
-from rig.bags.recording import RECEIVED_KEY, RecorderSettings, default_topics, is_controller_topic, is_latched_topic
+from rig.bags.recording import (BEFORE_START_KEY, RECEIVED_KEY, RecorderSettings, default_topics, is_controller_topic,
+                                 is_latched_topic, is_sample_topic)
 from rig.bags.tf import ArmFrames
 from rig.bags.writer import BagWriter, check_new_bag_dir
 from rig.base import contract
@@ -85,8 +89,10 @@ class Recorder(Node):
         self.subs = {}          # topic → (subscription, (reliability, durability))
         self.types = {}         # topic → type name
         self.received = {}      # topic → messages the callbacks received
-        initial = default_topics()
-        for name, type_name in initial.items():
+        self.started = settings.start_topic is None
+        self.before_start = {}  # topic → messages left out before the start topic's first
+        self.initial = default_topics(diagnostics=not settings.use_sim_time)
+        for name, type_name in self.initial.items():
             if self.only is None or name in self.only:
                 durability = DurabilityPolicy.TRANSIENT_LOCAL if is_latched_topic(name) else DurabilityPolicy.VOLATILE
                 self._subscribe(name, type_name, ReliabilityPolicy.RELIABLE, durability)
@@ -119,7 +125,7 @@ class Recorder(Node):
     def _wanted(self, name: str, type_name: str) -> bool:
         if self.only is not None:
             return name in self.only
-        return self.settings.all_topics or name in default_topics() or is_controller_topic(name, type_name)
+        return self.settings.all_topics or name in self.initial or is_controller_topic(name, type_name)
 
     def _discover(self) -> None:
         """Subscribe to new wanted topics, re-subscribe where the offered QoS changed."""
@@ -133,10 +139,10 @@ class Recorder(Node):
             current = self.subs.get(name)
             if current is None or current[1] != policies or self.types.get(name) != types[0]:
                 self._subscribe(name, types[0], *policies)
-            if name in self.writer.topics:
-                self.writer.topics[name].offered_qos_profiles = [qos_from_profile(p) for p in offered]
 
     def _on_message(self, name: str, data: bytes) -> None:
+        if self._before_start(name):
+            return
         self.received[name] = self.received.get(name, 0) + 1  # counted on receipt, before the writer
         t_ns = self.get_clock().now().nanoseconds
         if name not in self.writer.topics:
@@ -152,6 +158,19 @@ class Recorder(Node):
             self.frames.write_description(self.writer, t_ns)
         self.frames.write_tf(self.writer, contract.TRUE_JOINT_STATES, truth, t_ns)
 
+    def _before_start(self, name: str) -> bool:
+        """Whether a message on ``name`` comes before the run (``settings.start_topic``) and is left out."""
+        start = self.settings.start_topic
+        if start is None or self.started:
+            return False
+        if name == start:
+            self.started = True
+            return False
+        if is_sample_topic(name):
+            self.before_start[name] = self.before_start.get(name, 0) + 1
+            return True
+        return False
+
     def _flush(self) -> None:
         self.writer.flush()
 
@@ -159,7 +178,9 @@ class Recorder(Node):
         """Publishers matched and messages received per topic, into the status file when they change."""
         status = {
             "matched": {name: sub.get_publisher_count() for name, (sub, _) in sorted(self.subs.items())},
-            "received": {name: info.count for name, info in sorted(self.writer.topics.items())},
+            # what was written, plus what came before the start (it proves the topic flows)
+            "received": dict(sorted({**self.before_start, **{name: info.count + self.before_start.get(name, 0)
+                                                            for name, info in self.writer.topics.items()}}.items())),
         }
         if status != self._status:
             self._status = status
@@ -173,6 +194,9 @@ class Recorder(Node):
         # Beside what the writer wrote (the topics' message_count): equal unless the
         # recorder lost something it had.
         self.writer.custom_data[RECEIVED_KEY] = json.dumps(dict(sorted(self.received.items())), separators=(",", ":"))
+        if self.before_start:
+            self.writer.custom_data[BEFORE_START_KEY] = json.dumps(dict(sorted(self.before_start.items())),
+                                                                  separators=(",", ":"))
         return self.writer.close()
 
     def destroy_node(self) -> None:

@@ -1,7 +1,8 @@
 """What the recorder records and reports, without rclpy: its settings, its topics, its receipts.
 
 The recorder (:mod:`rig.bags.recorder`) subscribes to the fixed topics of
-:mod:`rig.base.contract`, ``/parameter_events``, ``/rosout`` and the private topics of
+:mod:`rig.base.contract`, ``/parameter_events``, ``/rosout``, ``/diagnostics`` (not
+with ``use_sim_time``: it is wall-timed) and the private topics of
 every controller node (``…/torque_command``, ``…/torque_raw``, ``…/reference``,
 ``…/status``, found by graph discovery). When it finishes a bag it stores, under
 :data:`RECEIVED_KEY` of ``metadata.yaml``'s ``custom_data``, how many messages its
@@ -17,11 +18,13 @@ from pathlib import Path
 
 from rig.base import contract
 
-__all__ = ["RECEIVED_KEY", "RecorderSettings", "default_output", "default_topics", "is_controller_topic",
-           "is_latched_topic", "received_counts"]
+__all__ = ["BEFORE_START_KEY", "RECEIVED_KEY", "RecorderSettings", "default_output", "default_topics",
+           "is_controller_topic", "is_latched_topic", "is_sample_topic", "received_counts"]
 
 #: metadata.yaml custom_data key: JSON {topic: messages the recorder's callbacks received}.
 RECEIVED_KEY = "dd_rig.recorder_received"
+#: metadata.yaml custom_data key: JSON {topic: messages left out before the start topic's first one}.
+BEFORE_START_KEY = "dd_rig.recorder_before_start"
 EXTRA_TYPES = {
     contract.PARAMETER_EVENTS: "rcl_interfaces/msg/ParameterEvent",
     contract.ROSOUT: "rcl_interfaces/msg/Log",
@@ -55,6 +58,11 @@ class RecorderSettings:
     robot : str or None
         A robot file (name or path): the bag also gets ``/tf`` derived from each truth message
         and the URDF on ``/robot_description`` (:class:`rig.bags.tf.ArmFrames`); None: neither.
+    start_topic : str or None
+        Leave out the messages of the sample topics (:func:`is_sample_topic`) that arrive
+        before the first message on this topic (``rig run`` in realtime: the truth, which
+        starts at the run's sample 0, while the braked plant's counts already run the
+        estimator and the controller).
     """
 
     output: str
@@ -68,6 +76,7 @@ class RecorderSettings:
     flush_period_s: float = 0.1
     status_period_s: float = 0.05
     robot: str | None = None
+    start_topic: str | None = None
 
     def to_json(self) -> str:
         return json.dumps({**asdict(self), "output": str(self.output),
@@ -78,11 +87,17 @@ class RecorderSettings:
         return cls(**json.loads(text))
 
 
-def default_topics() -> dict[str, str]:
+def default_topics(diagnostics: bool = False) -> dict[str, str]:
     """Topics subscribed from the start (name → type): the contract's, parameter events, rosout,
-    and the private topics of the default controller node."""
+    the private topics of the default controller node, and with ``diagnostics`` /diagnostics.
+
+    /diagnostics is wall-timed (each node reports about once a wall second): a realtime
+    record holds it, a lockstep one (``use_sim_time``) leaves it out so that two lockstep
+    bags of one run are the same bytes."""
     topics = dict(contract.TYPES)
     topics.update(EXTRA_TYPES)
+    if diagnostics:
+        topics[contract.DIAGNOSTICS] = contract.DIAGNOSTICS_TYPE
     for suffix, type_name in contract.CONTROLLER_TYPES.items():
         topics[contract.controller_topic(suffix)] = type_name
     return topics
@@ -92,6 +107,14 @@ def is_controller_topic(name: str, type_name: str) -> bool:
     """``/<ns>/<node>/torque_command`` etc. with the contract's type."""
     last = name.rsplit("/", 1)[-1]
     return name.count("/") >= 2 and CONTROLLER_SUFFIXES.get(last) == type_name
+
+
+def is_sample_topic(name: str) -> bool:
+    """A topic with one message per sample from the counts on: counts, estimate, a controller's torques."""
+    last = name.rsplit("/", 1)[-1]
+    return name in (contract.ENCODER_COUNTS, contract.JOINT_STATES) or (
+        name.count("/") >= 2 and last in ("torque_command", "torque_raw")
+    )
 
 
 def is_latched_topic(name: str) -> bool:

@@ -90,6 +90,12 @@ def register(sub) -> None:
         "NODE.NAME (6.0:robot_sim_node.command_topic=/b/torque_command); repeatable, times increasing; "
         "added to the experiment file's controller_node.switches (docs/switches.md)",
     )
+    p.add_argument(
+        "--strict",
+        action="store_true",
+        help="the plant obeys only the command topic's owner node, the writer pinned first, from the start "
+        "(strict_command_source; a second writer then stops the drives: docs/reliability.md)",
+    )
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     p.add_argument(
         "--live",
@@ -120,6 +126,7 @@ def settings_of(args) -> RunSettings:
         log_dir=args.log_dir,
         switches=tuple(args.switch),
         live_port=args.live,
+        strict=args.strict,
     )
 
 
@@ -136,7 +143,13 @@ def cmd_run(args) -> int:
     summary = execute(run)
     if summary.get("error"):
         print(f"rig run: {summary['error']}", file=sys.stderr)
-        if summary.get("bag_kept"):
+        if summary.get("bag_recover"):
+            print(
+                f"rig run: the bag of the run so far is kept in {summary['bag_kept']}, unfinished: "
+                f"`{summary['bag_recover']}` rebuilds it",
+                file=sys.stderr,
+            )
+        elif summary.get("bag_kept"):
             print(f"rig run: the bag of the run so far is kept in {summary['bag_kept']}", file=sys.stderr)
         return 1
     if args.json:
@@ -153,7 +166,7 @@ def cmd_run(args) -> int:
 def print_summary(s: dict, robot: dict) -> None:
     """The run's summary as a table: final error [deg], peak and limit torque [N·m] per joint."""
     print(
-        f"law {s['law']}  target {s['target_deg']} deg  {s['samples']} samples "
+        f"law {s['law']}  target {s['target_deg']} deg  {s['samples']} steps, samples 0…{s['samples']} "
         f"({s['samples'] * robot['sample_period_s']:.3f} s)"
         + (f"  domain id {s['domain_id']}" if s.get("domain_id") is not None else "")
     )
@@ -162,6 +175,7 @@ def print_summary(s: dict, robot: dict) -> None:
         robot["joint_names"], s["final_error_deg"], s["peak_torque_nm"], robot["torque_limit_nm"]
     ):
         print(f"{name:<10}{e:>20.4f}{t:>20.3f}{lim:>14.1f}")
+    print_extra_writers(s)
 
 
 def print_switches(rows: list) -> None:
@@ -169,3 +183,16 @@ def print_switches(rows: list) -> None:
     for r in rows:
         landed = "not shown in the bag" if r["landed_sample"] is None else f"landed at sample {r['landed_sample']}"
         print(f"switch {r['entry']}: requested t = {r['requested_t_s']:g} s (sample {r['requested_sample']}), {landed}")
+
+
+def print_extra_writers(s: dict) -> None:
+    """A line naming every node besides the controller that wrote on the command topic, and what it applied."""
+    if not s.get("extra_writers"):
+        return
+    a = (s.get("analysis") or {}).get("anomalies") or {}
+    applied = (
+        f": {a['foreign_commands']} commands not the controller's, applied in {a['samples_applying_foreign']} samples"
+        if "foreign_commands" in a
+        else ""
+    )
+    print(f"extra writers on the command topic: {' '.join(s['extra_writers'])}{applied}")

@@ -9,7 +9,9 @@ What ``rig run`` (realtime and lockstep), the lockstep graph engine
    encoder_node and controller_node — the executables ``ros2 run dd_rig <node>``
    starts, or the composed process — and stop them all at the end, pass or fail;
 3. :func:`run_graph`: follow the run with the :class:`rig.engines.monitor.GraphMonitor`:
-   wait for the graph, enable the plant's drives (it starts braked, ``enabled:=false``),
+   wait for the graph, enable the plant's drives (it starts braked, ``enabled:=false``,
+   and publishes only its counts, ``publish_braked:=false``; the recorder leaves out what
+   came before the truth's sample 0: the bag is samples 0…N and nothing else),
    spin until the truth stamped N·T, and summarise it.
 """
 
@@ -34,6 +36,8 @@ from rig.runtime.param_relay import Relay
 NODES = (contract.PLANT_NODE, contract.ESTIMATOR_NODE, contract.CONTROLLER_NODE)
 #: Time the run has, beyond 4× its simulated length, to reach its last sample [s].
 RUN_TIMEOUT_MARGIN_S = 30.0
+#: Topics that flow while the plant of a realtime run is braked (its counts and what they cause).
+PRIMED_TOPICS = (contract.ENCODER_COUNTS, contract.JOINT_STATES, contract.DEFAULT_COMMAND_TOPIC)
 #: Topics that carry one message per sample (what the recorder is drained of).
 SAMPLE_TOPICS = (
     contract.TRUE_JOINT_STATES,
@@ -121,6 +125,7 @@ def run_overrides(controller: dict, mode: str, n_samples: int, rate_factor: floa
         contract.PLANT_NODE: {
             "ros__parameters": {
                 "enabled": False,
+                "publish_braked": False,
                 "mode": mode,
                 "max_samples": n_samples,
                 "rate_factor": float(rate_factor),
@@ -184,7 +189,13 @@ def started_graph(plan: GraphPlan):
             log_path = plan.log_dir / "recorder.log"
             with open(log_path, "wb") as log:
                 proc = rec.start_recorder_process(
-                    plan.bag_dir, env=env, use_sim_time=plan.lockstep, robot=plan.robot["path"], stdout=log, stderr=log
+                    plan.bag_dir,
+                    env=env,
+                    use_sim_time=plan.lockstep,
+                    robot=plan.robot["path"],
+                    start_topic=None if plan.lockstep else contract.TRUE_JOINT_STATES,
+                    stdout=log,
+                    stderr=log,
                 )
             graph.recorder = Child("recorder", proc, log_path)
         graph.live = start_live(plan, env)
@@ -278,7 +289,12 @@ def _follow(plan: GraphPlan, graph: Started) -> dict:
         if problem:
             return {"error": problem}
         if graph.recorder is not None:
-            rec.wait_recorder_ready(graph.recorder.popen, received=not plan.lockstep, spin=monitor.spin_once)
+            # The truth starts with sample 0 (the plant's publish_braked is off), which waits for
+            # every observer's reader, the recorder's among them; in realtime the braked counts,
+            # estimates and commands already flow: one received on each proves both directions.
+            rec.wait_recorder_ready(graph.recorder.popen, received=False, spin=monitor.spin_once)
+            if not plan.lockstep:
+                rec.wait_recorder_ready(graph.recorder.popen, PRIMED_TOPICS, spin=monitor.spin_once)
         problem = monitor.enable_drives()
         if problem:
             return {"error": problem}
@@ -286,6 +302,7 @@ def _follow(plan: GraphPlan, graph: Started) -> dict:
         problem = monitor.spin_until(lambda: truth.last_q_rad is not None, budget_s, f"sample {plan.n_samples}")
         if problem:
             return {"error": f"{problem} ({truth.count} of {plan.n_samples} samples)"}
+        extra_writers = monitor.watch_writers(period_s=0.0)  # nodes besides the controller that commanded
         if graph.recorder is not None and plan.lockstep:
             # While the writers and the monitor's readers still live: the graph still
             # finishes sample N (its outputs wait for every observer), and DDS repairs
@@ -302,6 +319,7 @@ def _follow(plan: GraphPlan, graph: Started) -> dict:
         "samples_seen": truth.count,
         "deliveries_per_sample": deliveries,
         "loop": truth.loop(),
+        "extra_writers": extra_writers,
         "mode": plan.mode,
         "robot": plan.robot["name"],
         "joints": plan.robot["joint_names"],

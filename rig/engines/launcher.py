@@ -21,9 +21,10 @@ from pathlib import Path
 
 from rig.analysis import analyze
 from rig.bags import default_output
+from rig.base import contract
 from rig.base import switches as sw
 from rig.base.errors import ConfigError
-from rig.base.processes import pick_domain_id
+from rig.base.processes import check_domain_id, pick_domain_id
 from rig.engines import batch, calibration, switches
 from rig.engines.experiment import Experiment, prepare, resolve
 from rig.engines.graph import GraphPlan, run_graph
@@ -67,6 +68,9 @@ class RunSettings:
     live_port : int or None
         Serve the run's topics to Foxglove on this localhost port while it runs
         (:mod:`rig.engines.live`; realtime and lockstep), or not.
+    strict : bool
+        The plant's ``strict_command_source`` from its start (graph modes): commands only
+        from the command topic's owner node, the writer pinned first (docs/reliability.md).
     """
 
     config: str = DEFAULT_CONFIG
@@ -83,6 +87,7 @@ class RunSettings:
     log_dir: Path | None = None
     switches: tuple = ()
     live_port: int | None = None
+    strict: bool = False
 
     def __post_init__(self):
         if not (self.duration_s > 0 and math.isfinite(self.duration_s)):
@@ -119,8 +124,11 @@ def resolve_run(settings: RunSettings) -> ResolvedRun:
     Raises
     ------
     ConfigError
-        A bad experiment file, law, target or calibration, or a bag folder that is not empty.
+        A bad experiment file, law, target or calibration, a bag folder that is not empty,
+        or a domain id outside what ROS allows (checked first: nothing has started yet).
     """
+    if settings.domain_id is not None:
+        check_domain_id(settings.domain_id)
     cfg_path = resolve(settings.config)
     exp = prepare(cfg_path, settings.law or None, list(settings.target_deg) if settings.target_deg else None)
     overrides, cal_file = calibration.resolve_calibration(exp.robot, settings.calibration)
@@ -144,8 +152,7 @@ def execute(run: ResolvedRun) -> dict:
     """
     summary = _run_batch(run) if run.settings.mode == "batch" else _run_graph(run)
     if summary.get("error"):
-        bag = run.bag_dir
-        summary["bag_kept"] = str(bag) if bag is not None and (bag / "metadata.yaml").exists() else None
+        summary.update(kept_bag(run.bag_dir))
         return summary
     summary["calibration"] = run.calibration_file
     if run.bag_dir is not None:
@@ -155,6 +162,19 @@ def execute(run: ResolvedRun) -> dict:
         period_s = run.experiment.robot["sample_period_s"]
         summary["switches"] = switches.landed(run.switches, summary.get("analysis"), period_s)
     return summary
+
+
+def kept_bag(bag: Path | None) -> dict:
+    """What is left of a failed run's bag: ``bag_kept`` (the folder, or None) and
+    ``bag_recover`` (the command that rebuilds it when its recorder was killed before it
+    finished the file, i.e. there is an ``.mcap`` but no ``metadata.yaml``; else None)."""
+    if bag is None or not bag.is_dir():
+        return {"bag_kept": None, "bag_recover": None}
+    if (bag / "metadata.yaml").exists():
+        return {"bag_kept": str(bag), "bag_recover": None}
+    if any(bag.glob("*.mcap")):
+        return {"bag_kept": str(bag), "bag_recover": f"rig recover {bag}"}
+    return {"bag_kept": None, "bag_recover": None}
 
 
 def _run_batch(run: ResolvedRun) -> dict:
@@ -187,6 +207,8 @@ def _run_graph(run: ResolvedRun) -> dict:
             extra = calibration.node_parameters(
                 robot, run.plant_overrides, run.plant_overrides.get("gravity_nm"), Path(folder)
             )
+        for node, params in strict_parameters(settings).items():
+            extra[node] = {**extra.get(node, {}), **params}
         plan = GraphPlan(
             cfg_path=run.cfg_path,
             robot=robot,
@@ -207,6 +229,13 @@ def _run_graph(run: ResolvedRun) -> dict:
     if settings.live_port is not None and not summary.get("error"):
         summary["live"] = f"ws://127.0.0.1:{settings.live_port}"
     return summary
+
+
+def strict_parameters(settings: RunSettings) -> dict:
+    """The plant's parameters for ``settings.strict`` (none without it), merged into the run's overrides."""
+    if not settings.strict:
+        return {}
+    return {contract.PLANT_NODE: {"strict_command_source": True}}
 
 
 def launch(settings: RunSettings) -> dict:
