@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from rig.base import realtime
 from rig.base.params import COMMON_FIRST, COMMON_LAST, Param, Table
 
 NODE = "encoder_node"
@@ -19,6 +20,7 @@ TABLE = Table(
             min=0.0,
             max=1e6,
         ),
+        *realtime.ROWS,
         *COMMON_LAST,
     ),
 )

@@ -8,7 +8,7 @@ loader implies it from the physical parameters where the file leaves it out).
 
 from __future__ import annotations
 
-from rig.base import contract
+from rig.base import contract, realtime
 from rig.base.params import COMMON_FIRST, COMMON_LAST, Param, Table
 
 from .dynamics import build_model
@@ -107,6 +107,7 @@ TABLE = Table(
             "is its owner node, the writer (GID) pinned when this was set",
             runtime=True,
         ),
+        *realtime.ROWS,
         *COMMON_LAST,
     ),
 )

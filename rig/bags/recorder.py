@@ -189,7 +189,8 @@ def record(settings: RecorderSettings) -> int:
             print(f"recording to {settings.output}", file=sys.stderr, flush=True)
         return [node]
 
-    return run_nodes(nodes, [NODE_NAME, "--ros-args", *settings.ros_args] if settings.ros_args else None)
+    args = [NODE_NAME, "--ros-args", *settings.ros_args] if settings.ros_args else None
+    return run_nodes(nodes, args, settings.realtime_request())
 
 
 def main(argv=None) -> int:

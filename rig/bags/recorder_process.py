@@ -37,15 +37,22 @@ ESSENTIAL_TOPICS = (contract.TRUE_JOINT_STATES, contract.ENCODER_COUNTS, contrac
 
 
 def recorder_command(output_dir, topics=None, all_topics=False, use_sim_time=False, python=None,
-                     status_file=None) -> list[str]:
-    """The command line that runs a quiet recorder as its own process (``python -m rig.bags.recorder JSON``)."""
+                     status_file=None, rt_priority=None) -> list[str]:
+    """The command line that runs a quiet recorder as its own process (``python -m rig.bags.recorder JSON``).
+
+    ``rt_priority``: its SCHED_FIFO priority when it records wall time (None: the recorder's
+    default, rig.base.realtime.RECORDER_RT_PRIORITY; 0: none).
+    """
     settings = RecorderSettings(str(output_dir), list(topics) if topics else None, all_topics, use_sim_time,
                                 None if status_file is None else str(status_file), quiet=True)
+    if rt_priority is not None:
+        settings.rt_priority = int(rt_priority)
     return [python or sys.executable, "-m", "rig.bags.recorder", settings.to_json()]
 
 
 def start_recorder_process(output_dir, env=None, topics=None, all_topics=False, use_sim_time=False,
-                           ready_timeout_s=15.0, status_file=None, **popen_kwargs) -> subprocess.Popen:
+                           ready_timeout_s=15.0, status_file=None, rt_priority=None,
+                           **popen_kwargs) -> subprocess.Popen:
     """Start ``python -m rig.bags.recorder`` (bag directory ``output_dir``) and return once it has subscribed.
 
     Ready means the bag's ``.mcap`` file exists (the recorder creates it right after its
@@ -53,14 +60,16 @@ def start_recorder_process(output_dir, env=None, topics=None, all_topics=False, 
     ``env`` is the environment of the child (e.g. with ``ROS_DOMAIN_ID``). The recorder
     reports the publishers matched on each topic in a JSON file (``status_file``, by
     default a temporary one), for :func:`wait_recorder_ready`; it is ``proc.status_file``.
+    ``rt_priority``: as :func:`recorder_command`.
     """
     output_dir = Path(output_dir)
     if status_file is None:
         fd, status_file = tempfile.mkstemp(prefix="rig_recorder_", suffix=".json")
         os.close(fd)
         os.unlink(status_file)
-    proc = subprocess.Popen(recorder_command(output_dir, topics, all_topics, use_sim_time, status_file=status_file),
-                            env=env, **popen_kwargs)
+    command = recorder_command(output_dir, topics, all_topics, use_sim_time, status_file=status_file,
+                               rt_priority=rt_priority)
+    proc = subprocess.Popen(command, env=env, **popen_kwargs)
     proc.status_file = Path(status_file)
     deadline = time.monotonic() + ready_timeout_s
     mcap = output_dir / first_file_name(output_dir)

@@ -15,7 +15,7 @@ from dataclasses import asdict, dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
 
-from rig.base import contract
+from rig.base import contract, realtime
 
 __all__ = ["RECEIVED_KEY", "RecorderSettings", "default_output", "default_topics", "is_controller_topic",
            "is_latched_topic", "received_counts"]
@@ -52,6 +52,9 @@ class RecorderSettings:
     discovery_period_s, flush_period_s, status_period_s : float
         Wall-time periods [s] of graph discovery, of flushing the bag to the OS and of
         the status file's update.
+    rt_priority, cpu_affinity_mask : int
+        Real-time scheduling of the recorder process when it records wall time
+        (:mod:`rig.base.realtime`; 0: none); with ``use_sim_time`` nothing is requested.
     """
 
     output: str
@@ -64,6 +67,12 @@ class RecorderSettings:
     discovery_period_s: float = 0.5
     flush_period_s: float = 0.1
     status_period_s: float = 0.05
+    rt_priority: int = realtime.RECORDER_RT_PRIORITY
+    cpu_affinity_mask: int = 0
+
+    def realtime_request(self) -> realtime.Request:
+        """What the recorder process asks the OS for (nothing when it records simulated time)."""
+        return realtime.request_of(vars(self), realtime=not self.use_sim_time)
 
     def to_json(self) -> str:
         return json.dumps({**asdict(self), "output": str(self.output),

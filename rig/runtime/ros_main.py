@@ -17,7 +17,7 @@ import gc
 import sys
 import time
 
-from rig.base import contract
+from rig.base import contract, realtime
 from rig.base.errors import ConfigError
 
 #: gc.set_threshold for the spinning nodes (Python's default is (700, 10, 10)).
@@ -29,8 +29,13 @@ def run_node(node_factory, args=None) -> int:
     return run_nodes(lambda: [node_factory()], args)
 
 
-def run_nodes(nodes_factory, args=None) -> int:
-    """Create the nodes with ``nodes_factory()`` and spin them under one executor until shutdown."""
+def run_nodes(nodes_factory, args=None, realtime_request=None) -> int:
+    """Create the nodes with ``nodes_factory()`` and spin them under one executor until shutdown.
+
+    Once they are built (and their kernels warm), the process asks for real-time
+    scheduling (:func:`go_realtime`): ``realtime_request`` (a rig.base.realtime.Request),
+    or by default what the nodes' ``rt_priority`` / ``cpu_affinity_mask`` parameters say.
+    """
     import rclpy
     from rclpy.executors import ExternalShutdownException
 
@@ -55,6 +60,7 @@ def run_nodes(nodes_factory, args=None) -> int:
         gc.collect()
         gc.freeze()
         gc.set_threshold(*GC_THRESHOLD)
+        go_realtime(nodes, realtime_request)
         spin_until_shutdown(executor)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
@@ -64,6 +70,41 @@ def run_nodes(nodes_factory, args=None) -> int:
         if rclpy.ok():
             rclpy.shutdown()
     return 0
+
+
+def realtime_request_of(nodes) -> realtime.Request:
+    """The request of a process's nodes: the highest ``rt_priority`` of those in realtime mode, the first CPU mask."""
+    requests = [
+        realtime.request_of(
+            {name: node.get_parameter(name).value for name in ("rt_priority", "cpu_affinity_mask")},
+            node.get_parameter("mode").value == "realtime",
+        )
+        for node in nodes
+        if node.has_parameter("rt_priority") and node.has_parameter("mode")
+    ]
+    return realtime.Request(
+        max((r.priority for r in requests), default=0), next((r.cpus for r in requests if r.cpus), ())
+    )
+
+
+def go_realtime(nodes, request=None) -> None:
+    """Ask the OS for ``request`` (default :func:`realtime_request_of` ``nodes``); log what is in force.
+
+    A refusal is one WARN line naming what was refused (the process runs on as without
+    it); what the OS then applies is one INFO line, and on /diagnostics (:class:`Diagnostics`).
+    """
+    request = realtime_request_of(nodes) if request is None else request
+    if request.empty or not nodes:
+        return
+    logger = nodes[0].get_logger()
+    reasons = realtime.apply(request)
+    if reasons:
+        logger.warning(realtime.refusal_line(reasons))
+    s = realtime.in_force()
+    logger.info(
+        f"scheduling in force: {s.policy} {s.priority} ({s.threads_at_policy}/{s.threads} threads), "
+        f"memory locked {s.memory_locked_kb} kB, CPUs {','.join(map(str, s.cpus))}"
+    )
 
 
 def make_executor():
@@ -150,6 +191,7 @@ class Diagnostics:
         level, message, values = self.report()
         if self.meter is not None:
             values = {**values, **self.meter.values()}
+        values = {**values, **realtime.in_force().values()}  # read back from the OS at each report
         msg = DiagnosticArray()
         msg.header.stamp = self._wall.now().to_msg()
         msg.status = [
