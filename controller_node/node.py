@@ -4,7 +4,10 @@ One command per accepted estimate, computed on its arrival (both modes): the rig
 computes the torque of sample k from sample k's reading, and a free-running timer would
 instead race the estimate (its phase, random from run to run, decided whether a command
 used sample k or k − 1: 89–95 % fresh in ``rig bench`` before this, 99+ % after).
-``mode: realtime`` adds a 400 Hz timer that is the watchdog's clock (below).
+``mode: realtime`` adds a 400 Hz timer that is the watchdog's clock (below). With
+``trigger: timer`` (realtime only, controller_node/trigger.py) that timer, started
+``trigger_phase_s`` after the first state, computes the command from the freshest state
+not used yet instead.
 
 Parameters (``controller_node/parameters.py``, ``docs/parameters.md``): ``robot``
 (read-only), ``law``, ``target_deg`` and the gains ``<group>.<name>`` of
@@ -38,6 +41,7 @@ from rig.runtime.ros_main import Diagnostics, HoldUntilMatched, log_rejection, r
 
 from .parameters import SETTINGS, TABLE
 from .settings import check, describe, regulator
+from .trigger import FreshState, mode_reason
 
 
 class ControllerNode(Node):
@@ -49,7 +53,7 @@ class ControllerNode(Node):
         self.rejections = Rejections()
         self.watchdog = Watchdog(0 if self.lockstep else values["state_timeout_samples"])
         self.withheld = 0
-        reason = check(values, self.robot)
+        reason = check(values, self.robot) or _trigger_reason(values, self.lockstep)
         if reason:
             name, _, problem = reason.partition(": ")
             raise ConfigError("parameters of " + self.get_fully_qualified_name(), name, problem)
@@ -71,14 +75,18 @@ class ControllerNode(Node):
             self.out_raw = HoldUntilMatched(self, self.pub_raw, observers)
         else:
             self.out_torque, self.out_raw = self.pub_torque, self.pub_raw
-            self.create_timer(self.robot["sample_period_s"], self._on_timer)
-        # Realtime: the period error of the state callback (the law's beat), measured in the node.
-        self.meter = None if self.lockstep else PeriodMeter(self.robot["sample_period_s"], "state callback")
+            self.watchdog_timer = self.create_timer(self.robot["sample_period_s"], self._on_timer)
+        # trigger timer: the freshest state waits for the controller's own beat (controller_node/trigger.py)
+        self.fresh = FreshState() if values["trigger"] == "timer" else None
+        self.trigger_phase_s, self.trigger_timer = values["trigger_phase_s"], None
+        # Realtime: the period error of the law's beat (state callback or trigger timer), measured in the node.
+        beat = "state callback" if self.fresh is None else "trigger timer"
+        self.meter = None if self.lockstep else PeriodMeter(self.robot["sample_period_s"], beat)
         self.diagnostics = Diagnostics(self, f"{contract.CONTROLLER_NODE}: state input", self._report, meter=self.meter)
         self._publish_status()
 
     def _on_state(self, msg):
-        if self.meter is not None:
+        if self.meter is not None and self.fresh is None:
             self.meter.tick()
         n = self.robot["n"]
         q, reason = check_vector(msg.position, n, self.max_q)
@@ -91,9 +99,34 @@ class ControllerNode(Node):
         self.q, self.qd = q, qd
         if self.watchdog.feed():
             self.get_logger().warning("state is fresh again: commanding", throttle_duration_sec=1.0)
+        if self.fresh is not None:
+            self._hold_for_timer(q, qd)
+            return
         # The law runs on every accepted state, as the rig's loop runs on every encoder
         # reading: the command of sample k leaves as soon as sample k's state is in.
         self._on_tick()
+
+    def _hold_for_timer(self, q, qd):
+        """trigger timer: keep the state for the next beat; the first one starts the beat,
+        ``trigger_phase_s`` from now (a one-shot timer, then the 400 Hz one, which also
+        clocks the watchdog from then on)."""
+        self.fresh.put(q, qd)
+        if self.trigger_timer is None:
+            self.trigger_timer = self.create_timer(max(self.trigger_phase_s, 1e-6), self._start_beat)
+
+    def _start_beat(self):
+        self.destroy_timer(self.trigger_timer)
+        self.destroy_timer(self.watchdog_timer)
+        self.trigger_timer = self.create_timer(self.robot["sample_period_s"], self._on_beat)
+        self._on_beat()
+
+    def _on_beat(self):
+        """trigger timer: the command from the freshest state not used yet, if there is one."""
+        self.meter.tick()
+        self._on_timer()
+        state = self.fresh.take()
+        if state is not None and not self.watchdog.tripped:
+            self._command(*state)
 
     def _on_timer(self):
         """Realtime: the watchdog's 400 Hz clock. No state for state_timeout_samples ticks is
@@ -110,6 +143,8 @@ class ControllerNode(Node):
 
     def _report(self):
         values = {**self.rejections.values(), **self.watchdog.values(), "commands_withheld": self.withheld}
+        if self.fresh is not None:
+            values.update(self.fresh.values())
         if self.watchdog.tripped:
             return 2, f"state stale for {self.watchdog.since} samples: commands withheld", values
         if self.rejections.total:
@@ -119,7 +154,10 @@ class ControllerNode(Node):
     def _on_tick(self):
         if self.q is None:
             return
-        tau, raw = self.regulator.command(self.q, self.qd)
+        self._command(self.q, self.qd)
+
+    def _command(self, q, qd):
+        tau, raw = self.regulator.command(q, qd)
         self.out_raw.publish(self.enc.encode(raw.tolist()))
         self.out_torque.publish(self.enc.encode(tau.tolist()))
 
@@ -138,6 +176,11 @@ class ControllerNode(Node):
 
     def _publish_status(self):
         self.pub_status.publish(String(data=json.dumps(describe(self.values))))
+
+
+def _trigger_reason(values, lockstep):
+    reason = mode_reason(values["trigger"], lockstep)
+    return f"trigger: {reason}" if reason else None
 
 
 def main(args=None):

@@ -8,9 +8,11 @@ Python (``rig.base.params``); see ``docs/parameters.md`` for the generated refer
 
 from __future__ import annotations
 
+from rig.base import realtime
 from rig.base.params import COMMON_FIRST, COMMON_LAST, Param, Table
 
 from .laws import GAIN_KEYS, LAWS
+from .trigger import TRIGGERS
 
 NODE = "controller_node"
 
@@ -86,6 +88,25 @@ TABLE = Table(
             min=0,
             max=1_000_000,
         ),
+        Param(
+            "trigger",
+            "string",
+            "sample",
+            "sample: a command per accepted state, on its arrival; timer (realtime only): the 400 Hz timer's command "
+            "from the freshest state not yet used (controller_node/trigger.py)",
+            choices=TRIGGERS,
+        ),
+        Param(
+            "trigger_phase_s",
+            "double",
+            0.0005,
+            "trigger timer: its beat starts this long after the first accepted state (a fixed distance behind the "
+            "plant's beat)",
+            units="s",
+            min=0.0,
+            max=0.1,
+        ),
+        *realtime.ROWS,
         *COMMON_LAST,
     ),
 )
