@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from rig.cli.run import add_rt_options, rt_priority_of
 from rig.studies import bench
 
 DEFAULT_CONFIG = bench.DEFAULT_CONFIG
@@ -25,6 +26,7 @@ def register(sub) -> None:
     p.add_argument("--out", type=Path, help="also write the JSON object (with the raw period errors) here")
     p.add_argument("--plots", type=Path, help="write the period-error distribution plot into this folder")
     p.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: a free one, as rig run picks)")
+    add_rt_options(p)
     p.set_defaults(func=cmd_bench)
 
 
@@ -49,6 +51,7 @@ def cmd_bench(args) -> int:
         args.domain_id,
         args.plots,
         say,
+        rt_priority_of(args),
     )
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)
@@ -100,6 +103,7 @@ def format_report(r: dict) -> str:
             f"  recorder CPU {_f(rt['cpu_percent'].get('recorder'), '{:.1f}')} %, "
             f"bench monitor CPU {_f(rt['cpu_percent'].get('bench_monitor'), '{:.1f}')} %"
         )
+    lines += comparison_lines(r)
     if "lockstep" in r:
         ls = r["lockstep"]
         lines.append(
@@ -119,3 +123,57 @@ def format_report(r: dict) -> str:
         )
     lines.append(f"bench wall time {r['wall_s']:.0f} s")
     return "\n".join(lines)
+
+
+def _scheduling_text(sched: dict | None) -> str:
+    if not sched:
+        return "—"
+    parts = []
+    for name, s in sched.items():
+        if s is None:
+            parts.append(f"{name} gone")
+        else:
+            lck = s["memory_locked_kb"]
+            mb = "?" if lck is None else f"{lck / 1024:.0f}"
+            parts.append(
+                f"{name} {s['policy']} {s['priority']} ({s['threads_at_policy']}/{s['threads']} threads, "
+                f"locked {mb} MB, CPUs {','.join(map(str, s['cpus']))})"
+            )
+    return "; ".join(parts)
+
+
+def comparison_lines(r: dict) -> list:
+    """The scheduling in force, the other realtime runs, the targets table and the trigger comparison."""
+    lines = []
+    for key, label in (
+        ("realtime", "realtime"),
+        ("realtime_no_rt", "no real-time scheduling"),
+        ("realtime_trigger_timer", "trigger timer"),
+    ):
+        rt = r.get(key)
+        if rt is None:
+            continue
+        if key != "realtime":
+            lines.append(
+                f"{label} ({rt['duration_s']:.0f} s): worst p99 period error ≤ {_f(rt['period_error_p99_us'])} µs, "
+                f"late periods {rt['late_periods']}, fresh {_f(rt['fresh_fraction'], '{:.2%}')}, latency p50/p99 "
+                f"{_f(rt['latency_p50_us'])}/{_f(rt['latency_p99_us'])} µs, CPU "
+                + ", ".join(f"{n} {_f(v, '{:.1f}')} %" for n, v in rt["cpu_percent"].items())
+            )
+        lines.append(f"  scheduling in force ({label}): {_scheduling_text(rt.get('scheduling'))}")
+    for row in r.get("realtime_targets", []):
+        cells = [
+            f"{name} {_f(row[name], '{:.4g}')} ({'met' if row[f'{name}_met'] else 'missed'})"
+            for name in ("rt", "no_rt")
+            if name in row
+        ]
+        lines.append(
+            f"  target {row['text']} {'≤' if row['way'] == 'max' else '≥'} {row['target']:g}: " + ", ".join(cells)
+        )
+    for name, t in r.get("trigger_comparison", {}).items():
+        lines.append(
+            f"  trigger {name}: fresh {_f(t['fresh_fraction'], '{:.2%}')}, latency p50/p99 "
+            f"{_f(t['latency_p50_us'])}/{_f(t['latency_p99_us'])} µs, late periods {t['late_periods']}"
+            + (f", counts {t['trigger_counts']}" if t.get("trigger_counts") else "")
+        )
+    return lines

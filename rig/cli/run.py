@@ -80,8 +80,28 @@ def register(sub) -> None:
         "holds, printed at the start and in the summary; pass $ROS_DOMAIN_ID to use the shell's)",
     )
     p.add_argument("--log-dir", type=Path, default=None, help="where the nodes' logs go (default: a temp folder)")
+    add_rt_options(p)
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     p.set_defaults(func=cmd_run)
+
+
+def add_rt_options(p) -> None:
+    """``--rt-priority N`` / ``--no-rt`` (rig run, rig bench): the nodes' real-time scheduling."""
+    g = p.add_mutually_exclusive_group()
+    g.add_argument(
+        "--rt-priority",
+        type=int,
+        metavar="N",
+        default=None,
+        help="realtime: SCHED_FIFO priority 1-99 of every node process and mlockall (the recorder 10 lower); "
+        "default the nodes' rt_priority (50); a refusal is one WARN line in the node's log",
+    )
+    g.add_argument("--no-rt", action="store_true", help="no real-time request (same as --rt-priority 0)")
+
+
+def rt_priority_of(args) -> int | None:
+    """The priority ``--rt-priority`` / ``--no-rt`` ask for (None: the nodes' default)."""
+    return 0 if args.no_rt else args.rt_priority
 
 
 def settings_of(args) -> RunSettings:
@@ -99,6 +119,7 @@ def settings_of(args) -> RunSettings:
         record=not args.no_record,
         domain_id=args.domain_id,
         log_dir=args.log_dir,
+        rt_priority=rt_priority_of(args),
     )
 
 

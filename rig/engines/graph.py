@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from rig.bags import recorder_process as rec
-from rig.base import contract
+from rig.base import contract, realtime
 from rig.base.processes import Child, executable, ros_env, start, stop
 from rig.engines.monitor import GraphMonitor
 
@@ -70,6 +70,9 @@ class GraphPlan:
         Lockstep pacing: at most this many simulated s per wall s (0: unpaced).
     extra : dict
         More parameters per node name, merged into the run's overrides file.
+    rt_priority : int or None
+        Realtime: SCHED_FIFO priority of the three nodes (0: no real-time request), the
+        recorder's 10 below (:func:`rig.base.realtime.recorder_priority`); None: their defaults.
     """
 
     cfg_path: Path
@@ -83,6 +86,7 @@ class GraphPlan:
     composed: bool = False
     rate_factor: float = 0.0
     extra: dict = field(default_factory=dict)
+    rt_priority: int | None = None
 
     @property
     def lockstep(self) -> bool:
@@ -129,11 +133,18 @@ def write_overrides(plan: GraphPlan) -> Path:
     settings go into a second file, which wins over the first.
     """
     sections = run_overrides(plan.controller, plan.mode, plan.n_samples, plan.rate_factor, plan.observers)
+    for node, params in rt_overrides(plan.rt_priority).items():
+        sections[node]["ros__parameters"].update(params)
     for node, params in plan.extra.items():
         sections.setdefault(node, {"ros__parameters": {}})["ros__parameters"].update(params)
     path = plan.log_dir / "overrides.yaml"
     path.write_text(json.dumps(sections))
     return path
+
+
+def rt_overrides(rt_priority: int | None) -> dict:
+    """node → ``{"rt_priority": …}`` for the three nodes (nothing when ``rt_priority`` is None)."""
+    return {} if rt_priority is None else {node: {"rt_priority": int(rt_priority)} for node in NODES}
 
 
 @dataclass
@@ -163,8 +174,9 @@ def started_graph(plan: GraphPlan):
         if plan.bag_dir is not None:
             log_path = plan.log_dir / "recorder.log"
             with open(log_path, "wb") as log:
+                rt = None if plan.rt_priority is None else realtime.recorder_priority(plan.rt_priority)
                 proc = rec.start_recorder_process(
-                    plan.bag_dir, env=env, use_sim_time=plan.lockstep, stdout=log, stderr=log
+                    plan.bag_dir, env=env, use_sim_time=plan.lockstep, rt_priority=rt, stdout=log, stderr=log
                 )
             graph.recorder = Child("recorder", proc, log_path)
         ros_args = ["--ros-args", "--params-file", str(plan.cfg_path), "--params-file", str(overrides)]

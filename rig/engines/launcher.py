@@ -61,6 +61,9 @@ class RunSettings:
         ROS_DOMAIN_ID of every process (None: a free one in 100–199).
     log_dir : Path or None
         Where the nodes' logs go (None: a new temporary folder, kept).
+    rt_priority : int or None
+        Realtime: the nodes' SCHED_FIFO priority (0: no real-time request; None: the nodes'
+        default, rig.base.realtime.NODE_RT_PRIORITY); lockstep and batch request nothing.
     """
 
     config: str = DEFAULT_CONFIG
@@ -75,12 +78,15 @@ class RunSettings:
     record: bool = True
     domain_id: int | None = None
     log_dir: Path | None = None
+    rt_priority: int | None = None
 
     def __post_init__(self):
         if not (self.duration_s > 0 and math.isfinite(self.duration_s)):
             raise ConfigError("--duration", "-", "must be a positive number of seconds")
         if self.mode not in MODES:
             raise ConfigError("--mode", "-", f"expected one of {', '.join(MODES)}, got {self.mode!r}")
+        if self.rt_priority is not None and not 0 <= self.rt_priority <= 99:
+            raise ConfigError("--rt-priority", "-", f"expected an integer in [0, 99], got {self.rt_priority}")
 
 
 @dataclass(frozen=True)
@@ -181,6 +187,7 @@ def _run_graph(run: ResolvedRun) -> dict:
             composed=settings.composed,
             rate_factor=settings.rate_factor,
             extra=extra,
+            rt_priority=settings.rt_priority,
         )
         summary = run_graph(plan)
     summary["domain_id"] = run.domain_id

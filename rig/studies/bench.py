@@ -40,6 +40,7 @@ import numpy as np
 from rig.bags import wait_recorder_ready
 from rig.base import contract
 from rig.base.processes import pick_domain_id, rss_kb
+from rig.base.realtime import in_force
 from rig.base.timing import window
 from rig.engines.batch import run_experiment
 from rig.engines.experiment import load_experiment, resolve
@@ -47,7 +48,17 @@ from rig.engines.graph import GraphPlan, started_graph
 from rig.engines.monitor import GraphMonitor
 
 DEFAULT_CONFIG = "buap_45_45_90.yaml"
-SECTIONS = ("realtime", "lockstep", "batch")
+#: realtime: the graph at the scheduling asked for (default the nodes' rt_priority); no_rt: the
+#: same without real-time scheduling; trigger: the same as realtime with the controller's trigger timer.
+SECTIONS = ("realtime", "no_rt", "trigger", "lockstep", "batch")
+#: The realtime targets (issue 12): figure key → (target, which way, text).
+TARGETS = {
+    "cpu_percent_worst_node": (15.0, "max", "CPU per node [% of a core]"),
+    "period_error_p99_us": (250.0, "max", "p99 period error in every node [µs] (upper bin edge)"),
+    "late_periods_per_60s": (5.0, "max", "periods > 2T per 60 s (all nodes)"),
+    "fresh_fraction": (0.999, "min", "fresh ticks"),
+    "latency_p99_us": (1000.0, "max", "sample-to-command latency p99 [µs]"),
+}
 
 
 # -- machine ---------------------------------------------------------------------------------
@@ -99,8 +110,12 @@ def _proc_rss_mb(pid: int):
     return None if kb is None else kb / 1024.0
 
 
-def realtime(config: str, duration_s: float, domain_id: int) -> dict:
-    """Section 1 (module docstring). Returns the figures and the raw period errors."""
+def realtime(config: str, duration_s: float, domain_id: int, rt_priority=None, trigger=None) -> dict:
+    """Section 1 (module docstring). Returns the figures and the raw period errors.
+
+    ``rt_priority``: the nodes' SCHED_FIFO priority (0: none; None: their default);
+    ``trigger``: the controller's ``trigger`` (None: the experiment's).
+    """
     cfg_path = resolve(config)
     exp = load_experiment(cfg_path)
     robot, values = exp.robot, exp.controller
@@ -117,6 +132,8 @@ def realtime(config: str, duration_s: float, domain_id: int) -> dict:
             domain_id=domain_id,
             log_dir=tmp,
             bag_dir=tmp / "bag",
+            extra={} if trigger is None else {contract.CONTROLLER_NODE: {"trigger": trigger}},
+            rt_priority=rt_priority,
         )
         with started_graph(plan) as graph:
             data = _realtime_monitor(graph, domain_id, duration_s, T)
@@ -153,6 +170,7 @@ def _realtime_monitor(graph, domain_id: int, duration_s: float, T_s: float) -> d
         if problem:
             raise RuntimeError(problem)
         procs = {c.name: c.popen.pid for c in graph.watched}
+        rec["scheduling"] = scheduling_of(procs)
         procs["bench_monitor"] = os.getpid()
         on["recording"] = True
         ticks0 = {name: _proc_cpu_ticks(pid) for name, pid in procs.items()}
@@ -175,6 +193,18 @@ def _realtime_monitor(graph, domain_id: int, duration_s: float, T_s: float) -> d
         rec["wall_s"] = wall
         _decode(rec, round(T_s * 1e9))
     return rec
+
+
+def scheduling_of(pids: dict) -> dict:
+    """name → the scheduling in force of each process (rig.base.realtime.in_force: policy,
+    priority, threads at it, VmLck, CPUs), read from the OS; None for a process that is gone."""
+    out = {}
+    for name, pid in pids.items():
+        try:
+            out[name] = in_force(pid).as_dict()
+        except OSError:
+            out[name] = None
+    return out
 
 
 def _diagnostics_of(reports: list):
@@ -340,8 +370,86 @@ def _realtime_figures(rec, robot, values, T) -> dict:
         "per_node": nodes,
         "estimator_stamp_period": stamp_stats,
         "samples_seen": len(ks),
+        "scheduling": rec.get("scheduling"),
+        "trigger_counts": _trigger_counts(rec),
     }
     return out
+
+
+def _trigger_counts(rec) -> dict | None:
+    """The controller's trigger-timer counters (controller_node/trigger.py) over the window, or None."""
+    reports = [v for a, n, v in rec.get("diagnostics", []) if n == contract.CONTROLLER_NODE and "trigger_ticks" in v]
+    if len(reports) < 2:
+        return None
+    first, last = reports[0], reports[-1]
+    return {k: int(last[k]) - int(first[k]) for k in last if k.startswith("trigger_")}
+
+
+def realtime_sections(sections, config, duration_s, domain_id, rt_priority=None, say=None) -> dict:
+    """The realtime runs of ``sections``, one after the other in this sitting, and their comparisons.
+
+    ``realtime`` at ``rt_priority`` (None: the nodes' default), ``no_rt`` (``realtime_no_rt``:
+    rt_priority 0), ``trigger`` (``realtime_trigger_timer``: as ``realtime``, trigger timer).
+    With realtime and no_rt: ``realtime_targets`` (:func:`targets_table`); with realtime and
+    trigger: ``trigger_comparison``.
+    """
+    say = say or (lambda msg: None)
+    runs = {
+        "realtime": ("realtime", rt_priority, None),
+        "no_rt": ("realtime_no_rt", 0, None),
+        "trigger": ("realtime_trigger_timer", rt_priority, "timer"),
+    }
+    out = {}
+    for section, (key, priority, trigger) in runs.items():
+        if section in sections:
+            say(f"{key} {duration_s:.0f} s ...")
+            out[key] = realtime(config, duration_s, domain_id, priority, trigger)
+    if "realtime" in out and "realtime_no_rt" in out:
+        out["realtime_targets"] = targets_table({"rt": out["realtime"], "no_rt": out["realtime_no_rt"]})
+    if "realtime" in out and "realtime_trigger_timer" in out:
+        out["trigger_comparison"] = {
+            name: {
+                k: out[key].get(k)
+                for k in (
+                    "fresh_fraction",
+                    "stale_fraction",
+                    "latency_p50_us",
+                    "latency_p99_us",
+                    "late_periods",
+                    "trigger_counts",
+                )
+            }
+            for name, key in (("sample", "realtime"), ("timer", "realtime_trigger_timer"))
+        }
+    return out
+
+
+def target_figures(fig: dict) -> dict:
+    """The figures of one realtime section that :data:`TARGETS` names."""
+    cpu = [fig["cpu_percent"].get(n) for n in ("robot_sim_node", "encoder_node", "controller_node")]
+    late = fig.get("late_periods")
+    return {
+        "cpu_percent_worst_node": None if None in cpu else max(cpu),
+        "period_error_p99_us": fig.get("period_error_p99_us"),
+        "late_periods_per_60s": None if late is None else late * 60.0 / fig["duration_s"],
+        "fresh_fraction": fig.get("fresh_fraction"),
+        "latency_p99_us": fig.get("latency_p99_us"),
+    }
+
+
+def targets_table(runs: dict) -> list:
+    """One row per target: ``{"figure", "target", "text", <run>: value, "<run>_met": bool|None}`` for ``runs``
+    (run name → realtime section)."""
+    figures = {name: target_figures(fig) for name, fig in runs.items()}
+    rows = []
+    for key, (target, way, text) in TARGETS.items():
+        row = {"figure": key, "target": target, "way": way, "text": text}
+        for name, fig in figures.items():
+            v = fig[key]
+            row[name] = v
+            row[f"{name}_met"] = None if v is None else (v <= target if way == "max" else v >= target)
+        rows.append(row)
+    return rows
 
 
 # -- 2. lockstep -----------------------------------------------------------------------------
@@ -562,12 +670,14 @@ def run_bench(
     domain_id=None,
     plots=None,
     say=None,
+    rt_priority=None,
 ) -> dict:
     """Run the chosen sections (module docstring); returns the report (keys with ``_``: raw data).
 
     ``realtime_s``, ``sweep_runs``: override the section lengths (default by ``quick``);
     ``domain_id``: default a free one, as ``rig run`` picks; ``plots``: a folder for the
-    period-error plot; ``say``: a callable told each section as it starts.
+    period-error plot; ``say``: a callable told each section as it starts; ``rt_priority``:
+    the nodes' real-time scheduling in the realtime and trigger sections (0: none; None: their default).
     """
     say = say or (lambda msg: None)
     domain_id = domain_id if domain_id is not None else pick_domain_id()
@@ -585,10 +695,9 @@ def run_bench(
         say("lockstep ...")
         short, long_ = (1.0, 4.0) if quick else (1.0, 21.0)
         result["lockstep"] = lockstep(config, short, long_, domain_id)
-    if "realtime" in sections:
-        duration = realtime_s or (15.0 if quick else 60.0)
-        say(f"realtime {duration:.0f} s ...")
-        result["realtime"] = realtime(config, duration, domain_id)
+    result.update(
+        realtime_sections(sections, config, realtime_s or (15.0 if quick else 60.0), domain_id, rt_priority, say)
+    )
     result["machine"]["load_average_end"] = [round(v, 2) for v in os.getloadavg()]
     result["wall_s"] = time.perf_counter() - t0
     if plots and "realtime" in result:
