@@ -99,7 +99,7 @@ TABLE = Table(
         Param(
             "trigger_phase_s",
             "double",
-            0.0005,
+            0.001,
             "trigger timer: its beat starts this long after the first accepted state (a fixed distance behind the "
             "plant's beat)",
             units="s",

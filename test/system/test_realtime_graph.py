@@ -117,14 +117,16 @@ def test_trigger_timer_regulates_to_the_target_and_never_uses_a_state_twice(grap
     diag = _diagnostics(graph)
     states = _states(graph)
     raw = graph.collect(Float64MultiArray, RAW, lambda m: tuple(m.data), 5000)
-    truth = graph.collect(JointState, contract.TRUE_JOINT_STATES, lambda m: (m.header.stamp, tuple(m.position)), 5000)
+    last_ns = round(duration_s / T) * round(T * 1e9)
+    stamped = lambda m: (contract.stamp_to_ns(m.header.stamp), tuple(m.position))  # noqa: E731
+    truth = graph.collect(JointState, contract.TRUE_JOINT_STATES, stamped, 5000)
     graph.wait(lambda: len(raw) > 20, what="commands before the drives are enabled")
     ok, reason = graph.param_client(contract.PLANT_NODE).set("enabled", True)
     assert ok, reason
-    last_ns = round(duration_s / T) * round(T * 1e9)
-    graph.wait(lambda: truth and contract.stamp_to_ns(truth[-1][0]) >= last_ns, 60.0, what="the last sample")
+    graph.wait(lambda: any(t >= last_ns for t, _ in truth), 60.0, what="the last sample")
     graph.wait(lambda: "trigger_commands" in diag.get(contract.CONTROLLER_NODE, {}), what="the trigger's counts")
-    error_deg = np.asarray(EXP["target_deg"]) - np.degrees(truth[-1][1])
+    q_final = next(q for t, q in truth if t >= last_ns)
+    error_deg = np.asarray(EXP["target_deg"]) - np.degrees(q_final)
     assert np.all(np.abs(error_deg) < 1.0), error_deg
     # Each command is the law of one state the controller received, and no state gives two commands.
     reg = regulator(EXP, ROBOT)
