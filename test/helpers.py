@@ -234,3 +234,18 @@ def stale_shm_cleanup():
             for name in new - shm_in_use():
                 with contextlib.suppress(OSError):
                     (SHM / name).unlink()
+
+
+# -- real-time scheduling refused --------------------------------------------------------------------
+
+
+def unprivileged(argv: list) -> list:
+    """``argv`` run where a real-time request is refused: RLIMIT_RTPRIO 0, a 64 kB RLIMIT_MEMLOCK
+    (``prlimit``) and, as root, without CAP_SYS_NICE and CAP_IPC_LOCK (``setpriv``)."""
+    import shutil
+
+    limits = [shutil.which("prlimit"), "--rtprio=0", f"--memlock={64 * 1024}"]
+    if os.geteuid() != 0:
+        return [*limits, *argv]
+    drop = ["--bounding-set=-sys_nice,-ipc_lock", "--inh-caps=-sys_nice,-ipc_lock"]
+    return [*limits, shutil.which("setpriv"), *drop, *argv]

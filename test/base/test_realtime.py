@@ -13,7 +13,7 @@ import pytest
 from rig.base import realtime
 from rig.base.params import Table
 
-from helpers import REPO
+from helpers import REPO, unprivileged
 
 ROWS = Table("rows", realtime.ROWS)
 NODE_PRIORITY = ROWS["rt_priority"].default
@@ -121,17 +121,9 @@ def test_a_granted_request_is_read_back_fifo_with_memory_locked():
     assert s["threads_at_policy"] == s["threads"] and s["memory_locked_kb"] > 0
 
 
-def _unprivileged_prefix():
-    """Run a child without CAP_SYS_NICE / CAP_IPC_LOCK (root: setpriv) and with RLIMIT_RTPRIO 0."""
-    limits = [shutil.which("prlimit"), "--rtprio=0", f"--memlock={64 * 1024}"]
-    if os.geteuid() != 0:
-        return limits
-    return [*limits, shutil.which("setpriv"), "--bounding-set=-sys_nice,-ipc_lock", "--inh-caps=-sys_nice,-ipc_lock"]
-
-
 @pytest.mark.skipif(not (shutil.which("prlimit") and shutil.which("setpriv")), reason="needs prlimit and setpriv")
 def test_a_really_refused_request_gives_its_reasons_and_leaves_the_process_as_it_was():
-    reasons, s = _child(NODE_PRIORITY, _unprivileged_prefix())
+    reasons, s = _child(NODE_PRIORITY, unprivileged([]))
     assert len(reasons) == 2, reasons
     assert reasons[0].startswith("mlockall (without CAP_IPC_LOCK")
     assert reasons[1].startswith(f"SCHED_FIFO priority {NODE_PRIORITY} ({os.strerror(errno.EPERM)}")

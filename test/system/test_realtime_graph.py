@@ -27,7 +27,7 @@ from rig.base.processes import executable
 from rig.base.robots import config_dir
 from rig.engines.experiment import load_experiment
 
-from helpers import EXPERIMENT
+from helpers import EXPERIMENT, unprivileged
 
 pytestmark = pytest.mark.timeout(120)
 
@@ -79,19 +79,12 @@ def test_every_node_runs_sched_fifo_with_memory_locked_read_back_from_the_os_and
         assert REFUSED not in child.log_path.read_text(errors="replace")
 
 
-def _unprivileged(argv):
-    """``argv`` without CAP_SYS_NICE and CAP_IPC_LOCK (root: setpriv), with RLIMIT_RTPRIO 0."""
-    limits = [shutil.which("prlimit"), "--rtprio=0", f"--memlock={64 * 1024}"]
-    drop = ["--bounding-set=-sys_nice,-ipc_lock", "--inh-caps=-sys_nice,-ipc_lock"]
-    return [*limits, *([shutil.which("setpriv"), *drop] if os.geteuid() == 0 else []), *argv]
-
-
 @pytest.mark.skipif(not (shutil.which("prlimit") and shutil.which("setpriv")), reason="needs prlimit and setpriv")
 def test_a_refused_node_logs_one_warn_line_and_commands_on(graph):
     graph.start_node(contract.PLANT_NODE, "-p", "enabled:=false")
     graph.start_node(contract.ESTIMATOR_NODE)
     argv = [executable(contract.CONTROLLER_NODE), "--ros-args", "--params-file", str(config_dir() / EXPERIMENT)]
-    controller = graph.start(contract.CONTROLLER_NODE, _unprivileged(argv))
+    controller = graph.start(contract.CONTROLLER_NODE, unprivileged(argv))
     graph.rclpy_node()
     diag = _diagnostics(graph)
     raw = graph.collect(Float64MultiArray, RAW)
