@@ -189,8 +189,11 @@ def record(settings: RecorderSettings) -> int:
             print(f"recording to {settings.output}", file=sys.stderr, flush=True)
         return [node]
 
+    def log(level, line):  # on stderr, not /rosout: the recorder records /rosout
+        print(f"[{level}] [{NODE_NAME}]: {line}", file=sys.stderr, flush=True)
+
     args = [NODE_NAME, "--ros-args", *settings.ros_args] if settings.ros_args else None
-    return run_nodes(nodes, args, settings.realtime_request())
+    return run_nodes(nodes, args, settings.realtime_request(), log)
 
 
 def main(argv=None) -> int:

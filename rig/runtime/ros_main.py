@@ -29,12 +29,13 @@ def run_node(node_factory, args=None) -> int:
     return run_nodes(lambda: [node_factory()], args)
 
 
-def run_nodes(nodes_factory, args=None, realtime_request=None) -> int:
+def run_nodes(nodes_factory, args=None, realtime_request=None, realtime_log=None) -> int:
     """Create the nodes with ``nodes_factory()`` and spin them under one executor until shutdown.
 
     Once they are built (and their kernels warm), the process asks for real-time
     scheduling (:func:`go_realtime`): ``realtime_request`` (a rig.base.realtime.Request),
-    or by default what the nodes' ``rt_priority`` / ``cpu_affinity_mask`` parameters say.
+    or by default what the nodes' ``rt_priority`` / ``cpu_affinity_mask`` parameters say;
+    ``realtime_log(level, line)`` says what came of it (default: the first node's logger).
     """
     import rclpy
     from rclpy.executors import ExternalShutdownException
@@ -60,7 +61,7 @@ def run_nodes(nodes_factory, args=None, realtime_request=None) -> int:
         gc.collect()
         gc.freeze()
         gc.set_threshold(*GC_THRESHOLD)
-        go_realtime(nodes, realtime_request)
+        go_realtime(nodes, realtime_request, realtime_log)
         spin_until_shutdown(executor)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
@@ -87,24 +88,32 @@ def realtime_request_of(nodes) -> realtime.Request:
     )
 
 
-def go_realtime(nodes, request=None) -> None:
+def go_realtime(nodes, request=None, log=None) -> None:
     """Ask the OS for ``request`` (default :func:`realtime_request_of` ``nodes``); log what is in force.
 
     A refusal is one WARN line naming what was refused (the process runs on as without
     it); what the OS then applies is one INFO line, and on /diagnostics (:class:`Diagnostics`).
+    ``log(level, line)`` (level ``"WARN"`` or ``"INFO"``): where the lines go (default the
+    first node's logger; the recorder keeps them out of /rosout, which it records).
     """
     request = realtime_request_of(nodes) if request is None else request
     if request.empty or not nodes:
         return
-    logger = nodes[0].get_logger()
+    log = log or _logger_of(nodes[0])
     reasons = realtime.apply(request)
     if reasons:
-        logger.warning(realtime.refusal_line(reasons))
+        log("WARN", realtime.refusal_line(reasons))
     s = realtime.in_force()
-    logger.info(
+    log(
+        "INFO",
         f"scheduling in force: {s.policy} {s.priority} ({s.threads_at_policy}/{s.threads} threads), "
-        f"memory locked {s.memory_locked_kb} kB, CPUs {','.join(map(str, s.cpus))}"
+        f"memory locked {s.memory_locked_kb} kB, CPUs {','.join(map(str, s.cpus))}",
     )
+
+
+def _logger_of(node):
+    logger = node.get_logger()
+    return lambda level, line: (logger.warning if level == "WARN" else logger.info)(line)
 
 
 def make_executor():
