@@ -112,8 +112,17 @@ def go_realtime(nodes, request=None, log=None) -> None:
 
 
 def _logger_of(node):
+    """``log(level, line)`` through ``node``'s logger (one call site per severity: rclpy refuses
+    two severities from one line)."""
     logger = node.get_logger()
-    return lambda level, line: (logger.warning if level == "WARN" else logger.info)(line)
+
+    def log(level, line):
+        if level == "WARN":
+            logger.warning(line)
+        else:
+            logger.info(line)
+
+    return log
 
 
 def make_executor():
