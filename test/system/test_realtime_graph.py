@@ -114,6 +114,7 @@ def test_trigger_timer_regulates_to_the_target_and_never_uses_a_state_twice(grap
     stamped = lambda m: (contract.stamp_to_ns(m.header.stamp), tuple(m.position))  # noqa: E731
     truth = graph.collect(JointState, contract.TRUE_JOINT_STATES, stamped, 5000)
     graph.wait(lambda: len(raw) > 20, what="commands before the drives are enabled")
+    braked = len(raw)  # before this the probe may have matched /joint_states later than the torques
     ok, reason = graph.param_client(contract.PLANT_NODE).set("enabled", True)
     assert ok, reason
     graph.wait(lambda: any(t >= last_ns for t, _ in truth), 60.0, what="the last sample")
@@ -121,10 +122,11 @@ def test_trigger_timer_regulates_to_the_target_and_never_uses_a_state_twice(grap
     q_final = next(q for t, q in truth if t >= last_ns)
     error_deg = np.asarray(EXP["target_deg"]) - np.degrees(q_final)
     assert np.all(np.abs(error_deg) < 1.0), error_deg
-    # Each command is the law of one state the controller received, and no state gives two commands.
+    # Each command since the drives were enabled is the law of one state the controller received,
+    # and no state gives two commands.
     reg = regulator(EXP, ROBOT)
     law_of = Counter(tuple(reg.command(np.array(q), np.array(qd))[1].tolist()) for q, qd in states)
-    commands = Counter(raw)
+    commands = Counter(raw[braked:])
     assert sum(commands.values()) > 0.9 * duration_s / T
     used_twice = {c: n for c, n in commands.items() if n > law_of.get(c, 0)}
     assert not used_twice, f"{len(used_twice)} commands more often than their states"
