@@ -8,7 +8,7 @@ loader implies it from the physical parameters where the file leaves it out).
 
 from __future__ import annotations
 
-from rig.base import contract
+from rig.base import contract, realtime
 from rig.base.params import COMMON_FIRST, COMMON_LAST, Param, Table
 
 from .dynamics import build_model
@@ -123,6 +123,7 @@ TABLE = Table(
             "before the step from the sample at or after T; `rig run` sets it from --switch",
             scope="run",
         ),
+        *realtime.ROWS,
         *COMMON_LAST,
     ),
 )

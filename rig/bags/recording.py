@@ -16,7 +16,7 @@ from dataclasses import asdict, dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
 
-from rig.base import contract
+from rig.base import contract, realtime
 
 __all__ = ["BEFORE_START_KEY", "RECEIVED_KEY", "RecorderSettings", "default_output", "default_topics",
            "is_controller_topic", "is_latched_topic", "is_sample_topic", "received_counts"]
@@ -63,6 +63,9 @@ class RecorderSettings:
         before the first message on this topic (``rig run`` in realtime: the truth, which
         starts at the run's sample 0, while the braked plant's counts already run the
         estimator and the controller).
+    rt_priority, cpu_affinity_mask : int
+        Real-time scheduling of the recorder process when it records wall time
+        (:mod:`rig.base.realtime`; 0: none); with ``use_sim_time`` nothing is requested.
     """
 
     output: str
@@ -77,6 +80,12 @@ class RecorderSettings:
     status_period_s: float = 0.05
     robot: str | None = None
     start_topic: str | None = None
+    rt_priority: int = realtime.RECORDER_RT_PRIORITY
+    cpu_affinity_mask: int = 0
+
+    def realtime_request(self) -> realtime.Request:
+        """What the recorder process asks the OS for (nothing when it records simulated time)."""
+        return realtime.request_of(vars(self), realtime=not self.use_sim_time)
 
     def to_json(self) -> str:
         return json.dumps({**asdict(self), "output": str(self.output),

@@ -96,6 +96,7 @@ def register(sub) -> None:
         help="the plant obeys only the command topic's owner node, the writer pinned first, from the start "
         "(strict_command_source; a second writer then stops the drives: docs/reliability.md)",
     )
+    add_rt_options(p)
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     p.add_argument(
         "--live",
@@ -107,6 +108,25 @@ def register(sub) -> None:
         help=f"serve the run to Foxglove while it runs: ws://127.0.0.1:PORT (default {DEFAULT_PORT}; not in batch)",
     )
     p.set_defaults(func=cmd_run)
+
+
+def add_rt_options(p) -> None:
+    """``--rt-priority N`` / ``--no-rt`` (rig run, rig bench): the nodes' real-time scheduling."""
+    g = p.add_mutually_exclusive_group()
+    g.add_argument(
+        "--rt-priority",
+        type=int,
+        metavar="N",
+        default=None,
+        help="realtime: SCHED_FIFO priority 1-99 of every node process and mlockall (the recorder 10 lower); "
+        "default the nodes' rt_priority (50); a refusal is one WARN line in the node's log",
+    )
+    g.add_argument("--no-rt", action="store_true", help="no real-time request (same as --rt-priority 0)")
+
+
+def rt_priority_of(args) -> int | None:
+    """The priority ``--rt-priority`` / ``--no-rt`` ask for (None: the nodes' default)."""
+    return 0 if args.no_rt else args.rt_priority
 
 
 def settings_of(args) -> RunSettings:
@@ -127,6 +147,7 @@ def settings_of(args) -> RunSettings:
         switches=tuple(args.switch),
         live_port=args.live,
         strict=args.strict,
+        rt_priority=rt_priority_of(args),
     )
 
 

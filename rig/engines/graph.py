@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from rig.bags import recorder_process as rec
-from rig.base import contract
+from rig.base import contract, realtime
 from rig.base.processes import Child, executable, ros_env, start, stop
 from rig.engines import live
 from rig.engines.monitor import GraphMonitor
@@ -82,6 +82,9 @@ class GraphPlan:
     live_port : int or None
         Serve the run to Foxglove on this localhost port (a live server process,
         :mod:`rig.engines.live`), or not.
+    rt_priority : int or None
+        Realtime: SCHED_FIFO priority of the three nodes (0: no real-time request), the
+        recorder's 10 below (:func:`rig.base.realtime.recorder_priority`); None: their defaults.
     """
 
     cfg_path: Path
@@ -97,6 +100,7 @@ class GraphPlan:
     extra: dict = field(default_factory=dict)
     switches: str = ""
     live_port: int | None = None
+    rt_priority: int | None = None
 
     @property
     def lockstep(self) -> bool:
@@ -150,6 +154,8 @@ def write_overrides(plan: GraphPlan) -> Path:
     settings go into a second file, which wins over the first.
     """
     sections = run_overrides(plan.controller, plan.mode, plan.n_samples, plan.rate_factor, plan.observers)
+    for node, params in rt_overrides(plan.rt_priority).items():
+        sections[node]["ros__parameters"].update(params)
     for node, params in plan.extra.items():
         sections.setdefault(node, {"ros__parameters": {}})["ros__parameters"].update(params)
     if plan.switches:
@@ -158,6 +164,11 @@ def write_overrides(plan: GraphPlan) -> Path:
     path = plan.log_dir / "overrides.yaml"
     path.write_text(json.dumps(sections))
     return path
+
+
+def rt_overrides(rt_priority: int | None) -> dict:
+    """node → ``{"rt_priority": …}`` for the three nodes (nothing when ``rt_priority`` is None)."""
+    return {} if rt_priority is None else {node: {"rt_priority": int(rt_priority)} for node in NODES}
 
 
 @dataclass
@@ -188,12 +199,14 @@ def started_graph(plan: GraphPlan):
         if plan.bag_dir is not None:
             log_path = plan.log_dir / "recorder.log"
             with open(log_path, "wb") as log:
+                rt = None if plan.rt_priority is None else realtime.recorder_priority(plan.rt_priority)
                 proc = rec.start_recorder_process(
                     plan.bag_dir,
                     env=env,
                     use_sim_time=plan.lockstep,
                     robot=plan.robot["path"],
                     start_topic=None if plan.lockstep else contract.TRUE_JOINT_STATES,
+                    rt_priority=rt,
                     stdout=log,
                     stderr=log,
                 )

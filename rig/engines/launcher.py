@@ -71,6 +71,9 @@ class RunSettings:
     strict : bool
         The plant's ``strict_command_source`` from its start (graph modes): commands only
         from the command topic's owner node, the writer pinned first (docs/reliability.md).
+    rt_priority : int or None
+        Realtime: the nodes' SCHED_FIFO priority (0: no real-time request; None: the nodes'
+        default, rig.base.realtime.NODE_RT_PRIORITY); lockstep and batch request nothing.
     """
 
     config: str = DEFAULT_CONFIG
@@ -88,6 +91,7 @@ class RunSettings:
     switches: tuple = ()
     live_port: int | None = None
     strict: bool = False
+    rt_priority: int | None = None
 
     def __post_init__(self):
         if not (self.duration_s > 0 and math.isfinite(self.duration_s)):
@@ -97,6 +101,8 @@ class RunSettings:
         if self.live_port is not None and (self.mode == "batch" or not 0 < self.live_port < 65536):
             problem = "batch runs have no DDS graph to watch" if self.mode == "batch" else "not a TCP port"
             raise ConfigError("--live", "-", f"{problem} ({self.live_port})")
+        if self.rt_priority is not None and not 0 <= self.rt_priority <= 99:
+            raise ConfigError("--rt-priority", "-", f"expected an integer in [0, 99], got {self.rt_priority}")
 
 
 @dataclass(frozen=True)
@@ -223,6 +229,7 @@ def _run_graph(run: ResolvedRun) -> dict:
             extra=extra,
             switches=sw.join(run.switches),
             live_port=settings.live_port,
+            rt_priority=settings.rt_priority,
         )
         summary = run_graph(plan)
     summary["domain_id"] = run.domain_id

@@ -26,7 +26,7 @@ import signal
 import sys
 import time
 
-from rig.base import contract
+from rig.base import contract, realtime
 from rig.base.errors import ConfigError
 
 #: gc.set_threshold for the spinning nodes (Python's default is (700, 10, 10)).
@@ -38,8 +38,14 @@ def run_node(node_factory, args=None) -> int:
     return run_nodes(lambda: [node_factory()], args)
 
 
-def run_nodes(nodes_factory, args=None) -> int:
-    """Create the nodes with ``nodes_factory()`` and spin them under one executor until shutdown."""
+def run_nodes(nodes_factory, args=None, realtime_request=None, realtime_log=None) -> int:
+    """Create the nodes with ``nodes_factory()`` and spin them under one executor until shutdown.
+
+    Once they are built (and their kernels warm), the process asks for real-time
+    scheduling (:func:`go_realtime`): ``realtime_request`` (a rig.base.realtime.Request),
+    or by default what the nodes' ``rt_priority`` / ``cpu_affinity_mask`` parameters say;
+    ``realtime_log(level, line)`` says what came of it (default: the first node's logger).
+    """
     import rclpy
     from rclpy.executors import ExternalShutdownException
     from rclpy.signals import SignalHandlerOptions
@@ -67,6 +73,7 @@ def run_nodes(nodes_factory, args=None) -> int:
         gc.freeze()
         gc.set_threshold(*GC_THRESHOLD)
         stop.spinning = True
+        go_realtime(nodes, realtime_request, realtime_log)
         spin_until_shutdown(executor, stop=stop)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
@@ -102,6 +109,58 @@ class StopSignals:
         """Put the handlers that were there before back."""
         for sig, handler in self._previous.items():
             signal.signal(sig, handler)
+
+
+def realtime_request_of(nodes) -> realtime.Request:
+    """The request of a process's nodes: the highest ``rt_priority`` of those in realtime mode, the first CPU mask."""
+    requests = [
+        realtime.request_of(
+            {name: node.get_parameter(name).value for name in ("rt_priority", "cpu_affinity_mask")},
+            node.get_parameter("mode").value == "realtime",
+        )
+        for node in nodes
+        if node.has_parameter("rt_priority") and node.has_parameter("mode")
+    ]
+    return realtime.Request(
+        max((r.priority for r in requests), default=0), next((r.cpus for r in requests if r.cpus), ())
+    )
+
+
+def go_realtime(nodes, request=None, log=None) -> None:
+    """Ask the OS for ``request`` (default :func:`realtime_request_of` ``nodes``); log what is in force.
+
+    A refusal is one WARN line naming what was refused (the process runs on as without
+    it); what the OS then applies is one INFO line, and on /diagnostics (:class:`Diagnostics`).
+    ``log(level, line)`` (level ``"WARN"`` or ``"INFO"``): where the lines go (default the
+    first node's logger; the recorder keeps them out of /rosout, which it records).
+    """
+    request = realtime_request_of(nodes) if request is None else request
+    if request.empty or not nodes:
+        return
+    log = log or _logger_of(nodes[0])
+    reasons = realtime.apply(request)
+    if reasons:
+        log("WARN", realtime.refusal_line(reasons))
+    s = realtime.in_force()
+    log(
+        "INFO",
+        f"scheduling in force: {s.policy} {s.priority} ({s.threads_at_policy}/{s.threads} threads), "
+        f"memory locked {s.memory_locked_kb} kB, CPUs {','.join(map(str, s.cpus))}",
+    )
+
+
+def _logger_of(node):
+    """``log(level, line)`` through ``node``'s logger (one call site per severity: rclpy refuses
+    two severities from one line)."""
+    logger = node.get_logger()
+
+    def log(level, line):
+        if level == "WARN":
+            logger.warning(line)
+        else:
+            logger.info(line)
+
+    return log
 
 
 def make_executor():
@@ -214,6 +273,7 @@ class Diagnostics:
         level, message, values = self.report()
         if self.meter is not None:
             values = {**values, **self.meter.values()}
+        values = {**values, **realtime.in_force().values()}  # read back from the OS at each report
         msg = DiagnosticArray()
         msg.header.stamp = self._wall.now().to_msg()
         msg.status = [
