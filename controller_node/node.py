@@ -33,9 +33,11 @@ from rig.base import cdr, contract
 from rig.base.errors import ConfigError
 from rig.base.guard import Rejections, Watchdog, check_vector
 from rig.base.timing import PeriodMeter
-from rig.runtime.parameters import LiveParameters, declare, run_mode
+from rig.runtime.parameters import LiveParameters, declare, declare_rows, run_mode
 from rig.runtime.ros_main import Diagnostics, HoldUntilMatched, log_rejection, run_node
 
+from . import user_law
+from .guarded import Guard
 from .parameters import SETTINGS, TABLE
 from .settings import check, describe, regulator
 
@@ -43,12 +45,13 @@ from .settings import check, describe, regulator
 class ControllerNode(Node):
     def __init__(self):
         super().__init__(contract.CONTROLLER_NODE)
-        self.robot, values = declare(self, TABLE)
+        self.robot, values = self._declare_with_user_laws()
         self.lockstep, observers, qos = run_mode(values)
         self.max_q, self.max_qd = values["max_position_rad"], values["max_speed_rad_s"]
         self.rejections = Rejections()
         self.watchdog = Watchdog(0 if self.lockstep else values["state_timeout_samples"])
         self.withheld = 0
+        self.guard = Guard(self._say)
         reason = check(values, self.robot)
         if reason:
             name, _, problem = reason.partition(": ")
@@ -76,6 +79,20 @@ class ControllerNode(Node):
         self.meter = None if self.lockstep else PeriodMeter(self.robot["sample_period_s"], "state callback")
         self.diagnostics = Diagnostics(self, f"{contract.CONTROLLER_NODE}: state input", self._report, meter=self.meter)
         self._publish_status()
+
+    def _declare_with_user_laws(self):
+        """Declare the table; load the entry points and the user laws ``law`` and ``laws`` name (start-up
+        is the only time a law is imported: controller_node/user_law.py) and declare their parameters."""
+        where = "parameters of " + self.get_fully_qualified_name()
+        user_law.load_entry_points(where)
+        robot, values = declare(self, TABLE.opened())
+        user_law.load_named(values, where)
+        values.update(declare_rows(self, user_law.rows(), robot))
+        return robot, values
+
+    def _say(self, level, text):
+        """The one log line of a user law's fault episode (controller_node/guarded.py)."""
+        getattr(self.get_logger(), level)(text)
 
     def _on_state(self, msg):
         if self.meter is not None:
@@ -110,6 +127,9 @@ class ControllerNode(Node):
 
     def _report(self):
         values = {**self.rejections.values(), **self.watchdog.values(), "commands_withheld": self.withheld}
+        values.update(self.guard.values())
+        if self.guard.report() is not None:
+            return (*self.guard.report(), values)
         if self.watchdog.tripped:
             return 2, f"state stale for {self.watchdog.since} samples: commands withheld", values
         if self.rejections.total:
@@ -119,14 +139,17 @@ class ControllerNode(Node):
     def _on_tick(self):
         if self.q is None:
             return
-        tau, raw = self.regulator.command(self.q, self.qd)
+        out = self.guard.command(self.regulator, self.q, self.qd)
+        if out is None:  # a user law gave no usable torque: withheld, the plant's watchdog takes over
+            return
+        tau, raw = out
         self.out_raw.publish(self.enc.encode(raw.tolist()))
         self.out_torque.publish(self.enc.encode(tau.tolist()))
 
     @property
     def values(self) -> dict:
         """The law's settings in force (``law``, ``target_deg``, every gain)."""
-        return {name: self.settings.values[name] for name in SETTINGS}
+        return {name: self.settings.values[name] for name in (*SETTINGS, *(r.name for r in user_law.rows()))}
 
     def _apply(self, values, names):
         """Post-set: the next sample uses the new law, target and gains."""

@@ -8,8 +8,11 @@ Python (``rig.base.params``); see ``docs/parameters.md`` for the generated refer
 
 from __future__ import annotations
 
+import dataclasses
+
 from rig.base.params import COMMON_FIRST, COMMON_LAST, Param, Table
 
+from . import user_law
 from .laws import GAIN_KEYS, LAWS
 
 NODE = "controller_node"
@@ -51,6 +54,68 @@ def gains_of(values: dict, law: str | None = None) -> dict:
 GAIN_PARAMETERS = tuple(sorted({name for law in LAWS for name in gain_parameters(law).values()}))
 
 
+class _LawRow(Param):
+    """The ``law`` row: its choices are the built-ins and the user laws loaded (:class:`ControllerTable`)."""
+
+    def value_reason(self, value, robot: dict | None = None) -> str | None:
+        reason = super().value_reason(value, robot)
+        if reason and isinstance(value, str) and value not in user_law.REGISTRY:
+            reason += (
+                "; a parameter set never imports code: name a user law at start-up (law, laws, "
+                f"rig run --law/--load-law) or register it as an entry point in {user_law.ENTRY_POINT_GROUP}"
+            )
+        return reason
+
+
+class _LawList(Param):
+    """The ``laws`` row: a comma-separated list of law names, empty for none."""
+
+    def value_reason(self, value, robot: dict | None = None) -> str | None:
+        return None if isinstance(value, str) else f"expected a string, got {value!r}"
+
+
+class ControllerTable(Table):
+    """The controller's rows, then those of every user law loaded (:data:`controller_node.user_law.REGISTRY`):
+    the node declares them, an experiment file may set them, a runtime set is checked against them.
+    The ``law`` row's choices are the built-ins and the user laws loaded; with ``open_law`` it has
+    none (the node's first declaration, before it has loaded the law its ``law`` names)."""
+
+    def __init__(self, node: str, params, open_law: bool = False):
+        super().__init__(node, params)
+        self.open_law = open_law
+
+    def opened(self) -> ControllerTable:
+        """This table with no choices on ``law`` (for the declaration before the laws are loaded)."""
+        return ControllerTable(self.node, self.params, open_law=True)
+
+    def _rows(self) -> tuple:
+        choices = None if self.open_law else (*LAWS, *user_law.REGISTRY)
+        law = dataclasses.replace(self._by_name["law"], choices=choices)
+        return tuple(law if p.name == "law" else p for p in self.params) + user_law.rows()
+
+    def __iter__(self):
+        return iter(self._rows())
+
+    def get(self, name) -> Param | None:
+        return next((p for p in self._rows() if p.name == name), None)
+
+    def __contains__(self, name) -> bool:
+        return self.get(name) is not None
+
+    def __getitem__(self, name) -> Param:
+        row = self.get(name)
+        if row is None:
+            raise KeyError(name)
+        return row
+
+    @property
+    def names(self) -> tuple:
+        return tuple(p.name for p in self._rows())
+
+    def declared(self):
+        return [p for p in self._rows() if p.scope != "rclpy"]
+
+
 def _gain_row(name: str) -> Param:
     group, key = name.split(".")
     units, text = _GAIN_TEXT[key]
@@ -59,11 +124,27 @@ def _gain_row(name: str) -> Param:
     )
 
 
-TABLE = Table(
+TABLE = ControllerTable(
     NODE,
     (
         *COMMON_FIRST,
-        Param("law", "string", "he1", "control law; applies at the next sample", choices=LAWS, runtime=True),
+        _LawRow(
+            "law",
+            "string",
+            "he1",
+            "control law: a built-in or a user law loaded at start-up (docs/your_controller.md); applies at the "
+            "next sample",
+            choices=LAWS,
+            runtime=True,
+            range_doc_text="a built-in law or a user law loaded at start-up",
+        ),
+        _LawList(
+            "laws",
+            "string",
+            "",
+            "user laws to load at start-up besides `law`, comma-separated `module:Class`, `file.py:Class` or "
+            "entry-point names (dd_rig.laws); a runtime `law` set chooses among these",
+        ),
         Param(
             "target_deg",
             "double_array",

@@ -6,7 +6,7 @@ and exits with code 2 (a malformed input the user can fix).
 
 from __future__ import annotations
 
-__all__ = ["AnalysisError", "BagError", "ConfigError", "RigError"]
+__all__ = ["AnalysisError", "BagError", "ConfigError", "LawError", "RigError"]
 
 
 class RigError(Exception):
@@ -27,3 +27,7 @@ class BagError(RigError):
 
 class AnalysisError(BagError):
     """A bag that lacks what an index needs (``rig analyze``); ``str()`` is one line naming the topic."""
+
+
+class LawError(RigError):
+    """A user control law that gave no usable torque in the batch engine (``str()``: the law, the sample, why)."""

@@ -42,12 +42,11 @@ from dataclasses import asdict, dataclass, field, fields
 
 import numpy as np
 
-from controller_node.parameters import gains_of
-from controller_node.settings import regulator
+from controller_node.settings import describe, regulator
 from encoder_node.estimator import BackwardDifference
 from rig.analysis import metrics
 from rig.base.jit import JIT
-from rig.engines.closed_loop import run_loop
+from rig.engines.closed_loop import run_loop, run_python_loop
 from rig.engines.experiment import load_experiment, prepare
 from robot_sim_node.dynamics import build_model
 from robot_sim_node.encoder import quantize
@@ -289,7 +288,7 @@ def run_header(exp, n_samples: int, substeps: int, seed: int, influences: Influe
         "joint_names": list(robot["joint_names"]),
         "law": exp.controller["law"],
         "target_deg": np.asarray(exp.controller["target_deg"], dtype=float),
-        "gains": {k: list(v) for k, v in gains_of(exp.controller).items()},
+        "gains": describe(exp.controller)["gains"],
         "period_s": period_s,
         "duration_s": n_samples * period_s,
         "substeps": substeps,
@@ -315,6 +314,23 @@ def _closed_loop(plant: Plant, estimator: BackwardDifference, reg, draws, n_samp
     noise = (draws.noise_rng.standard_normal((N, n)) * draws.noise_sd_nm) if draws.noisy else np.zeros((0, n))
     q_final, qd_final = np.empty(n), np.empty(n)
     t0 = time.perf_counter()
+    if reg.kernel_args is None:  # a user law in Python: the same kernels, the law between them
+        plant_args = (plant.model.kind, plant.model.kernel_constants(), plant.friction_rows, plant.torque_limit_nm)
+        plant_args += (T, plant.substeps)
+        cpr = estimator.cpr.astype(np.float64)
+        run_python_loop(
+            plant_args, plant.q, cpr, estimator.rad_per_count, reg, noise, N, {**arr, **sensed}, q_final, qd_final
+        )
+    else:
+        _compiled_loop(plant, estimator, reg, noise, N, arr, sensed, q_final, qd_final)
+    wall = time.perf_counter() - t0
+    final = {"q_final": q_final, "qd_final": qd_final, "final_sample": Sample(**{k: v[N] for k, v in sensed.items()})}
+    return {**arr, **{k: v[:N] for k, v in sensed.items()}}, final, wall
+
+
+def _compiled_loop(plant, estimator, reg, noise, N, arr, sensed, q_final, qd_final):
+    """The compiled closed loop of a built-in law (:func:`rig.engines.closed_loop.run_loop`)."""
+    T = plant.dt_s
     run_loop(
         plant.model.kind,
         plant.model.kernel_constants(),
@@ -339,9 +355,6 @@ def _closed_loop(plant: Plant, estimator: BackwardDifference, reg, draws, n_samp
         q_final,
         qd_final,
     )
-    wall = time.perf_counter() - t0
-    final = {"q_final": q_final, "qd_final": qd_final, "final_sample": Sample(**{k: v[N] for k, v in sensed.items()})}
-    return {**arr, **{k: v[:N] for k, v in sensed.items()}}, final, wall
 
 
 def _plant(exp, overrides: dict, draws, substeps: int) -> Plant:

@@ -26,7 +26,8 @@ from pathlib import Path
 import controller_node.parameters as controller_parameters
 import encoder_node.parameters as estimator_parameters
 import robot_sim_node.parameters as plant_parameters
-from controller_node.settings import check
+from controller_node import user_law
+from controller_node.settings import check, with_law_defaults
 from rig.base.errors import ConfigError
 from rig.base.robots import ROBOTS, config_dir, friction_section, load_robot, read_yaml
 
@@ -88,19 +89,30 @@ class Experiment:
         return out
 
 
-def prepare(config, law=None, target_deg=None) -> Experiment:
+def prepare(config, law=None, target_deg=None, laws=()) -> Experiment:
     """An experiment (file, name, mapping or loaded) with a run's law and target in force.
 
     What ``rig run``, the batch engine and the lockstep graph runner share: load and
-    validate, then override ``law`` and ``target_deg`` when given (validated too).
+    validate, then override ``law`` and ``target_deg`` when given (validated too). A user
+    law named by ``law`` or ``laws`` (``rig run --law/--load-law``) is loaded here
+    (:func:`controller_node.user_law.load`), with its parameters' defaults.
     """
     exp = config if isinstance(config, Experiment) else load_experiment(config)
-    changes = {}
+    changes = _user_law_changes(exp, law, laws)
     if law is not None:
         changes["law"] = law
     if target_deg is not None:
         changes["target_deg"] = [float(v) for v in target_deg]
     return exp.with_controller(**changes) if changes else exp
+
+
+def _user_law_changes(exp: Experiment, law, laws) -> dict:
+    """Load the user laws a run names (``law``, ``laws``); the defaults of their parameters, and
+    ``laws`` (comma-separated) for the nodes when any."""
+    names = [*user_law.split_laws(exp.controller.get("laws", "")), *laws]
+    user_law.load_named({"law": law, "laws": ", ".join(names)}, "the run's options")
+    changes = {k: v for k, v in with_law_defaults(exp.controller, exp.robot).items() if k not in exp.controller}
+    return {**changes, "laws": ", ".join(dict.fromkeys(names))} if names else changes
 
 
 def resolve(name_or_path) -> Path:
@@ -189,12 +201,14 @@ def load_experiment(source) -> Experiment:
         sections = read_parameter_file(path)
         path = str(path)
     robot = load_robot(_robot_name(path, sections))
+    # the user laws the file names (controller_node/user_law.py)
+    user_law.load_named(_node_parameters(sections, CONTROLLER), path, lambda name: _where(sections, CONTROLLER, name))
     given = {node: _node_values(path, sections, node, robot) for node in NODES}
     table = TABLES[CONTROLLER]
-    values = {
-        name: _plain(given[CONTROLLER].get(name, table[name].default_for(robot)))
-        for name in controller_parameters.SETTINGS
-    }
+    names = (*controller_parameters.SETTINGS, *(row.name for row in user_law.rows()))
+    values = {name: _plain(given[CONTROLLER].get(name, table[name].default_for(robot))) for name in names}
+    if given[CONTROLLER].get("laws"):
+        values["laws"] = given[CONTROLLER]["laws"]
     _check_controller(path, values, robot, sections)
     return Experiment(path=path, robot=robot, controller=values, plant=_plant(given[PLANT], robot), parameters=sections)
 

@@ -117,6 +117,7 @@ def run_overrides(controller: dict, mode: str, n_samples: int, rate_factor: floa
                 **sim,
                 "law": controller["law"],
                 "target_deg": [float(v) for v in controller["target_deg"]],
+                **({"laws": controller["laws"]} if controller.get("laws") else {}),  # user laws to load
             }
         },
     }

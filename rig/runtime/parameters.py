@@ -22,7 +22,7 @@ from rig.base import contract
 from rig.base.errors import ConfigError
 from rig.base.robots import load_robot
 
-__all__ = ["LiveParameters", "declare", "descriptor", "run_mode"]
+__all__ = ["LiveParameters", "declare", "declare_rows", "descriptor", "run_mode"]
 
 
 def descriptor(param) -> ParameterDescriptor:
@@ -65,6 +65,18 @@ def declare(node, table) -> tuple[dict, dict]:
         if reason:
             raise ConfigError(where, param.name, reason)
     return robot, values
+
+
+def declare_rows(node, rows, robot: dict) -> dict:
+    """Declare more rows on ``node`` after :func:`declare` (a user law's, once it is loaded);
+    returns {name: value}. Raises ConfigError as :func:`declare` does."""
+    where = "parameters of " + node.get_fully_qualified_name()
+    values = {p.name: _declare_one(node, p, robot, where) for p in rows if not node.has_parameter(p.name)}
+    for param in rows:
+        reason = param.value_reason(values.get(param.name, node.get_parameter(param.name).value), robot)
+        if reason:
+            raise ConfigError(where, param.name, reason)
+    return values
 
 
 def _declare_one(node, param, robot, where):
