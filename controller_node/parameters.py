@@ -38,8 +38,12 @@ def gain_parameters(law: str) -> dict:
     """The gains ``law`` reads: gain name → its controller parameter name.
 
     ``gain_parameters("he1") == {"kp_nm": "he1.kp_nm", "kv_nm": "he1.kv_nm",
-    "alpha_s_per_deg": "he1.alpha_s_per_deg"}``. Raises KeyError for an unknown law.
+    "alpha_s_per_deg": "he1.alpha_s_per_deg"}``; of a user law loaded, its per-joint arrays
+    (``fpd.kp_nm_per_rad``). Raises KeyError for an unknown law.
     """
+    spec = user_law.REGISTRY.get(law)
+    if spec is not None:
+        return {row.name.split(".", 1)[1]: row.name for row in spec.rows if row.size == "joints"}
     group, keys = GAIN_KEYS[law]
     return {k: f"{group}.{k}" for k in keys}
 

@@ -218,6 +218,11 @@ def split_laws(text: str) -> list:
     return [part.strip() for part in (text or "").split(",") if part.strip()]
 
 
+def label(name: str) -> str:
+    """A law's name fit for a folder name: ``examples/my_law.py:FilteredPd`` → ``FilteredPd``."""
+    return re.sub(r"[^\w.-]+", "_", name.rpartition(":")[2] or name)
+
+
 def rows() -> tuple:
     """Every loaded law's parameter rows."""
     return tuple(row for spec in REGISTRY.values() for row in spec.rows)

@@ -43,7 +43,14 @@ def register(sub) -> None:
         default=DEFAULT_CONFIG,
         help=f"experiment parameter file (path, or a name in config/; default {DEFAULT_CONFIG})",
     )
-    p.add_argument("--law", help="control law (overrides the config's)")
+    p.add_argument("--law", help="control law (overrides the config's): a built-in, module:Class, file.py:Class")
+    p.add_argument(
+        "--load-law",
+        action="append",
+        default=[],
+        metavar="LAW",
+        help="load this user law at start-up too, for a runtime `rig param set controller_node law LAW` (repeatable)",
+    )
     p.add_argument("--target", nargs="+", type=float, metavar="DEG", help="target q_d [deg], one per joint")
     p.add_argument("--duration", type=float, default=5.0, help="seconds of simulated time (default 5)")
     p.add_argument(
@@ -98,6 +105,7 @@ def settings_of(args) -> RunSettings:
         bag=Path(args.bag) if args.bag else None,
         record=not args.no_record,
         domain_id=args.domain_id,
+        laws=tuple(args.load_law),
         log_dir=args.log_dir,
     )
 

@@ -46,8 +46,9 @@ from controller_node.settings import describe, regulator
 from encoder_node.estimator import BackwardDifference
 from rig.analysis import metrics
 from rig.base.jit import JIT
-from rig.engines.closed_loop import run_loop, run_python_loop
+from rig.engines.closed_loop import run_loop
 from rig.engines.experiment import load_experiment, prepare
+from rig.engines.python_loop import run_python_loop
 from robot_sim_node.dynamics import build_model
 from robot_sim_node.encoder import quantize
 from robot_sim_node.friction import Friction

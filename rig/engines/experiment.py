@@ -85,6 +85,7 @@ class Experiment:
         """
         out = dataclasses.replace(self, controller=copy.deepcopy(self.controller))
         out.controller.update(changes)
+        out.controller = with_law_defaults(out.controller, out.robot)  # a user law's parameters, when new
         _check_controller(out.path, out.controller, out.robot)
         return out
 

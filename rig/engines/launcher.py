@@ -19,6 +19,7 @@ import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
+from controller_node import user_law
 from rig.analysis import analyze
 from rig.bags import default_output
 from rig.base.errors import ConfigError
@@ -61,6 +62,8 @@ class RunSettings:
         ROS_DOMAIN_ID of every process (None: a free one in 100–199).
     log_dir : Path or None
         Where the nodes' logs go (None: a new temporary folder, kept).
+    laws : tuple of str
+        User laws to load at start-up besides ``law`` (``--load-law``; docs/your_controller.md).
     """
 
     config: str = DEFAULT_CONFIG
@@ -75,6 +78,7 @@ class RunSettings:
     record: bool = True
     domain_id: int | None = None
     log_dir: Path | None = None
+    laws: tuple = ()
 
     def __post_init__(self):
         if not (self.duration_s > 0 and math.isfinite(self.duration_s)):
@@ -110,11 +114,12 @@ def resolve_run(settings: RunSettings) -> ResolvedRun:
         A bad experiment file, law, target or calibration, or a bag folder that is not empty.
     """
     cfg_path = resolve(settings.config)
-    exp = prepare(cfg_path, settings.law or None, list(settings.target_deg) if settings.target_deg else None)
+    target = list(settings.target_deg) if settings.target_deg else None
+    exp = prepare(cfg_path, settings.law or None, target, laws=settings.laws)
     overrides, cal_file = calibration.resolve_calibration(exp.robot, settings.calibration)
     bag_dir = None
     if settings.record:
-        bag_dir = Path(settings.bag) if settings.bag else default_output(exp.controller["law"])
+        bag_dir = Path(settings.bag) if settings.bag else default_output(user_law.label(exp.controller["law"]))
         if bag_dir.exists() and any(bag_dir.iterdir()):
             raise ConfigError("--bag", "-", f"{bag_dir} exists and is not empty")
     picked = settings.domain_id is None and settings.mode != "batch"

@@ -14,6 +14,7 @@ import json
 
 import numpy as np
 
+from controller_node.settings import with_law_defaults
 from rig.engines.experiment import CONTROLLER
 from rig.studies.sweep.parameters import gain_parameters
 from rig.studies.sweep.spec import Spec
@@ -75,8 +76,9 @@ def expand(spec: Spec) -> list:
 def _settings(spec: Spec, exp, target, law: str, values: dict) -> dict:
     """A point's ``controller`` (law, target, the law's gains), ``friction_scale`` and ``influences``."""
     controller = {"law": law, "target_deg": [float(v) for v in target]}
+    given = with_law_defaults(exp.controller, exp.robot)  # a user law's parameters: its defaults unless the file's
     for name in gain_parameters(law).values():
-        controller[name] = [float(v) for v in exp.controller[name]]
+        controller[name] = [float(v) for v in given[name]]
     out = {
         "controller": controller,
         "friction_scale": float(exp.plant["friction_scale"]),

@@ -176,7 +176,7 @@ def _name_of(path, key, pname: str, robot: dict, laws: list) -> tuple:
     if base in PLANT_PARAMETERS:
         if joint is not None:
             raise ConfigError(path, key, f"{base} is one number, not per joint")
-    elif base == "target_deg" or any(base in gain_parameters(law) for law in LAWS):
+    elif base == "target_deg" or any(base in gain_parameters(law) for law in (*LAWS, *laws)):
         if joint is None:
             raise ConfigError(path, key, f"name a joint: {base}[0] .. {base}[{n - 1}]")
         if joint >= n:

@@ -17,6 +17,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from controller_node import user_law
 from rig.base.errors import ConfigError
 from rig.base.robots import read_yaml
 from rig.engines.batch import Influences
@@ -165,7 +166,8 @@ def _laws(ctx, key, v):
         return None
     laws = one_or_list(ctx.path, key.name, v, str)
     for i, law in enumerate(laws):
-        if law not in key.allowed:
+        user_law.load_named({"law": law}, ctx.path, lambda name, i=i: f"laws[{i}]")  # a user law the spec names
+        if law not in key.allowed and not user_law.known(law):
             raise ctx.error(f"laws[{i}]", f"unknown law {law!r} (known: {', '.join(key.allowed)})")
     unique(ctx.path, "laws", laws, "a law")
     return laws
