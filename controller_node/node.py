@@ -92,7 +92,10 @@ class ControllerNode(Node):
 
     def _say(self, level, text):
         """The one log line of a user law's fault episode (controller_node/guarded.py)."""
-        getattr(self.get_logger(), level)(text)
+        if level == "error":  # rclpy: one severity per call site
+            self.get_logger().error(text)
+        else:
+            self.get_logger().info(text)
 
     def _on_state(self, msg):
         if self.meter is not None:
