@@ -55,6 +55,13 @@ def register(subparsers) -> None:
     p.add_argument("--duration", type=float, default=5.0, metavar="S", help="length of each run (default 5 s)")
     p.add_argument("--via-graph", action="store_true", help="run over DDS in lockstep instead of the batch engine")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--law",
+        action="append",
+        default=[],
+        metavar="LAW",
+        help="also run this user law (module:Class, file.py:Class, an entry point) on each experiment (repeatable)",
+    )
     p.set_defaults(func=cmd_reproduce)
 
 
@@ -111,13 +118,14 @@ def cmd_reproduce(args) -> int:
         print(f"rig: error: {exc}", file=sys.stderr)
         return 2
     chosen = ("terneus", "sanchez") if args.paper == "all" else (args.paper,)
-    total = args.runs * sum(len(laws) for p in chosen for _, laws in reproduce.EXPERIMENTS[p])
+    total = args.runs * sum(len(laws) + len(args.law) for p in chosen for _, laws in reproduce.EXPERIMENTS[p])
     progress = Progress(total, enabled=not args.quiet)
     t0 = time.monotonic()
     try:
         rows, kept, notes = reproduce.reproduce(
-            chosen, args.runs, args.seed, influences, args.calibration, args.duration, args.via_graph, progress
-        )
+            chosen, args.runs, args.seed, influences, args.calibration, args.duration, args.via_graph, progress,
+            user_laws=tuple(args.law),
+        )  # fmt: skip
     except RuntimeError as exc:
         progress.close()
         print(f"rig: error: {exc}", file=sys.stderr)

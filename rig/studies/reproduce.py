@@ -52,6 +52,10 @@ ROW_KEYS = (
 )
 
 
+#: The paper figures of a row with none (a user law's).
+NO_FIGURES = dict.fromkeys(("paper_l2_0_5_deg", "paper_l2_4_5_deg", "paper_steady_error_deg", "paper_spread_pct"))
+
+
 # -- pieces ------------------------------------------------------------------------------
 
 
@@ -155,8 +159,13 @@ def reproduce(
     via_graph=False,
     progress=None,
     keep=False,
+    user_laws=(),
 ):
-    """Run the experiments; returns (rows, {(config, law): [Result, ...]} if keep, notes)."""
+    """Run the experiments; returns (rows, {(config, law): [Result, ...]} if keep, notes).
+
+    ``user_laws``: user laws (``module:Class``, ``file.py:Class``, an entry point) run beside the
+    paper's laws on each experiment, with their own parameters' defaults; no paper figure to match.
+    """
     papers = load_papers()
     run = runner(via_graph)
     rows, kept, notes = [], {}, []
@@ -168,7 +177,7 @@ def reproduce(
                 f"{config}: plant = robot file {exp.robot['name']}"
                 + (f" + calibration {_short(cal_path)}" if cal_path else " (uncalibrated)")
             )
-            for law in laws:
+            for law in (*laws, *user_laws):
                 results = []
                 for i in range(runs):
                     r = run(
@@ -182,7 +191,7 @@ def reproduce(
                     results.append(r)
                     if progress:
                         progress.step(f"{paper} {config} {law} run {i + 1}/{runs}")
-                figures = paper_figures(papers, paper, exp.controller["target_deg"], law)
+                figures = paper_figures(papers, paper, exp.controller["target_deg"], law) if law in laws else NO_FIGURES
                 row = make_row(paper, config, law, results, figures)
                 rows.append(row)
                 if progress:
