@@ -234,3 +234,23 @@ def stale_shm_cleanup():
             for name in new - shm_in_use():
                 with contextlib.suppress(OSError):
                     (SHM / name).unlink()
+
+
+# -- user laws --------------------------------------------------------------------------------------
+
+
+@contextlib.contextmanager
+def own_law_registry():
+    """The user laws a test loads go into a registry of its own (controller_node.user_law.REGISTRY is
+    process-wide), restored afterwards; the working directory is the repository (laws named by file)."""
+    from controller_node import user_law
+
+    saved, cwd = dict(user_law.REGISTRY), os.getcwd()
+    user_law.REGISTRY.clear()
+    os.chdir(REPO)
+    try:
+        yield user_law.REGISTRY
+    finally:
+        os.chdir(cwd)
+        user_law.REGISTRY.clear()
+        user_law.REGISTRY.update(saved)

@@ -14,21 +14,16 @@ from rig.base.errors import ConfigError
 from rig.base.robots import load_robot
 from rig.engines.experiment import load_experiment
 
-from helpers import REPO
+from helpers import REPO, own_law_registry
 
 FLAKY = "test/controller_node/faulty_laws.py:Flaky"
 EXAMPLE = "examples/my_law.py:FilteredPd"
 
 
 @pytest.fixture(autouse=True)
-def _registry(monkeypatch):
-    """Each test loads into a registry of its own (the registry is process-wide), from the repository."""
-    monkeypatch.chdir(REPO)
-    saved = dict(user_law.REGISTRY)
-    user_law.REGISTRY.clear()
-    yield
-    user_law.REGISTRY.clear()
-    user_law.REGISTRY.update(saved)
+def _registry():
+    with own_law_registry():
+        yield
 
 
 @pytest.fixture
