@@ -19,6 +19,13 @@ realtime, when no state has been accepted for ``state_timeout_samples`` of its o
 the controller reports the stale input and counts each further tick as a withheld
 command (it never re-sends a command from an old state), so the plant's watchdog takes
 over; it commands again at the next fresh state. /diagnostics ~1 Hz.
+
+User laws (controller_node/user_law.py, docs/your_controller.md): at start-up, before their
+parameters are declared, the node loads every ``dd_rig.laws`` entry point and the laws its
+``law`` and ``laws`` name (one that cannot be loaded: one line, exit 2); a runtime ``law`` set
+chooses among those only. Each command goes through :class:`controller_node.guarded.Guard`:
+a user law's torque that is not n finite numbers is withheld (reported on /diagnostics,
+one log line per episode) and the node commands again when the law does.
 """
 
 import json
