@@ -20,7 +20,7 @@ from rig.base import contract
 from rig.base.robots import config_dir
 from rig.engines.experiment import load_experiment
 
-from helpers import EXPERIMENT, REPO, executable, rig, ros_env
+from helpers import EXPERIMENT, REPO, executable, own_law_registry, rig, ros_env
 
 pytestmark = pytest.mark.timeout(240)
 FLAKY = "test/controller_node/faulty_laws.py:Flaky"
@@ -46,8 +46,9 @@ def test_a_python_law_in_lockstep_is_byte_identical_and_equals_the_batch_engine(
         assert out.returncode == 0, out.stderr[-2000:]
     first, second = _payloads(tmp_path / "a"), _payloads(tmp_path / "b")
     assert sorted(first) == sorted(second) and all(first[t] == second[t] for t in first), "bags differ"
-    g = lockstep.run_experiment("buap_45_45_90", law=EXAMPLE, duration_s=0.5)
-    b = batch.run_experiment("buap_45_45_90", law=EXAMPLE, duration_s=0.5)
+    with own_law_registry():  # the law loaded in this process is forgotten after the test
+        g = lockstep.run_experiment("buap_45_45_90", law=EXAMPLE, duration_s=0.5)
+        b = batch.run_experiment("buap_45_45_90", law=EXAMPLE, duration_s=0.5)
     for name in ("q", "qd", "counts", "q_est", "qd_est", "tau_cmd", "tau_raw", "tau_applied", "q_final"):
         assert np.array_equal(getattr(g, name), getattr(b, name)), name
     assert np.abs(b.q[-1]).max() > 0.05, "the arm moved"
