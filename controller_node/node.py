@@ -22,6 +22,13 @@ realtime, when no state has been accepted for ``state_timeout_samples`` of its o
 the controller reports the stale input and counts each further tick as a withheld
 command (it never re-sends a command from an old state), so the plant's watchdog takes
 over; it commands again at the next fresh state. /diagnostics ~1 Hz.
+
+User laws (controller_node/user_law.py, docs/your_controller.md): at start-up, before their
+parameters are declared, the node loads every ``dd_rig.laws`` entry point and the laws its
+``law`` and ``laws`` name (one that cannot be loaded: one line, exit 2); a runtime ``law`` set
+chooses among those only. Each command goes through :class:`controller_node.guarded.Guard`:
+a user law's torque that is not n finite numbers is withheld (reported on /diagnostics,
+one log line per episode) and the node commands again when the law does.
 """
 
 import json
@@ -41,9 +48,11 @@ from rig.base import switches as sw
 from rig.base.errors import ConfigError
 from rig.base.guard import Rejections, Watchdog, check_vector
 from rig.base.timing import PeriodMeter
-from rig.runtime.parameters import LiveParameters, declare, run_mode
+from rig.runtime.parameters import LiveParameters, declare, declare_rows, run_mode
 from rig.runtime.ros_main import Diagnostics, HoldUntilMatched, WhenRead, log_rejection, run_node
 
+from . import user_law
+from .guarded import Guard
 from .parameters import SETTINGS, TABLE
 from .settings import check, describe, regulator
 from .trigger import FreshState, mode_reason
@@ -52,12 +61,13 @@ from .trigger import FreshState, mode_reason
 class ControllerNode(Node):
     def __init__(self):
         super().__init__(contract.CONTROLLER_NODE)
-        self.robot, values = declare(self, TABLE)
+        self.robot, values = self._declare_with_user_laws()
         self.lockstep, observers, qos = run_mode(values)
         self.max_q, self.max_qd = values["max_position_rad"], values["max_speed_rad_s"]
         self.rejections = Rejections()
         self.watchdog = Watchdog(0 if self.lockstep else values["state_timeout_samples"])
         self.withheld = 0
+        self.guard = Guard(self._say)
         reason = check(values, self.robot) or _trigger_reason(values, self.lockstep)
         if reason:
             name, _, problem = reason.partition(": ")
@@ -92,6 +102,23 @@ class ControllerNode(Node):
         self.meter = None if self.lockstep else PeriodMeter(self.robot["sample_period_s"], beat)
         self.diagnostics = Diagnostics(self, f"{contract.CONTROLLER_NODE}: state input", self._report, meter=self.meter)
         self._publish_status()
+
+    def _declare_with_user_laws(self):
+        """Declare the table; load the entry points and the user laws ``law`` and ``laws`` name (start-up
+        is the only time a law is imported: controller_node/user_law.py) and declare their parameters."""
+        where = "parameters of " + self.get_fully_qualified_name()
+        user_law.load_entry_points(where)
+        robot, values = declare(self, TABLE.opened())
+        user_law.load_named(values, where)
+        values.update(declare_rows(self, user_law.rows(), robot))
+        return robot, values
+
+    def _say(self, level, text):
+        """The one log line of a user law's fault episode (controller_node/guarded.py)."""
+        if level == "error":  # rclpy: one severity per call site
+            self.get_logger().error(text)
+        else:
+            self.get_logger().info(text)
 
     def _on_state(self, msg):
         if self.meter is not None and self.fresh is None:
@@ -154,8 +181,11 @@ class ControllerNode(Node):
 
     def _report(self):
         values = {**self.rejections.values(), **self.watchdog.values(), "commands_withheld": self.withheld}
+        values.update(self.guard.values())
         if self.fresh is not None:
             values.update(self.fresh.values())
+        if self.guard.report() is not None:
+            return (*self.guard.report(), values)
         if self.watchdog.tripped:
             return 2, f"state stale for {self.watchdog.since} samples: commands withheld", values
         if self.rejections.total:
@@ -168,7 +198,10 @@ class ControllerNode(Node):
         self._command(self.q, self.qd)
 
     def _command(self, q, qd):
-        tau, raw = self.regulator.command(q, qd)
+        out = self.guard.command(self.regulator, q, qd)
+        if out is None:  # a user law gave no usable torque: withheld, the plant's watchdog takes over
+            return
+        tau, raw = out
         self.out_raw.publish(self.enc.encode(raw.tolist()))
         self.out_torque.publish(self.enc.encode(tau.tolist()))
         if self._status_due:
@@ -177,13 +210,13 @@ class ControllerNode(Node):
     @property
     def values(self) -> dict:
         """The law's settings in force (``law``, ``target_deg``, every gain)."""
-        return {name: self.settings.values[name] for name in SETTINGS}
+        return {name: self.settings.values[name] for name in (*SETTINGS, *(r.name for r in user_law.rows()))}
 
     def _apply(self, values, names):
         """Post-set: the next sample uses the new law, target and gains (a regulator the
         schedule built before the run, or one built now: a few µs, no compilation); the
         status, stamped with that sample's state, goes out with its command."""
-        if not set(names) & set(SETTINGS):
+        if not set(names) & set(self.values):  # the law's settings, a user law's rows included
             return
         old_law = self.regulator.law
         prebuilt, self._prebuilt = self._prebuilt, None

@@ -63,6 +63,13 @@ def register(subparsers) -> None:
     p.add_argument("--duration", type=float, default=5.0, metavar="S", help="length of each run (default 5 s)")
     p.add_argument("--via-graph", action="store_true", help="run over DDS in lockstep instead of the batch engine")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--law",
+        action="append",
+        default=[],
+        metavar="LAW",
+        help="also run this user law (module:Class, file.py:Class, an entry point) on each experiment (repeatable)",
+    )
     p.set_defaults(func=cmd_reproduce)
 
 
@@ -120,7 +127,8 @@ def cmd_reproduce(args) -> int:
         return 2
     chosen = ("terneus", "sanchez") if args.paper == "all" else (args.paper,)
     readings = reproduce.READINGS if args.reading == "both" else (args.reading,)
-    total = args.runs * sum(len(laws) for p in chosen for _, laws in reproduce.EXPERIMENTS[p]) * len(readings)
+    total = args.runs * sum(len(laws) + len(args.law) for p in chosen for _, laws in reproduce.EXPERIMENTS[p])
+    total *= len(readings)
     progress = Progress(total, enabled=not args.quiet)
     t0 = time.monotonic()
     try:
@@ -134,6 +142,7 @@ def cmd_reproduce(args) -> int:
             args.via_graph,
             progress,
             readings=readings,
+            user_laws=tuple(args.law),
         )
     except RuntimeError as exc:
         progress.close()

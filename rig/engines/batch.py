@@ -42,15 +42,16 @@ from dataclasses import asdict, dataclass, field, fields
 
 import numpy as np
 
-from controller_node.parameters import gains_of
 from controller_node.settings import describe, regulator
 from encoder_node.estimator import BackwardDifference
 from rig.analysis import metrics
 from rig.base import contract
+from rig.base.errors import ConfigError
 from rig.base.jit import JIT
 from rig.base.switches import typed
 from rig.engines.closed_loop import run_loop
 from rig.engines.experiment import CONTROLLER, TABLES, load_experiment, prepare
+from rig.engines.python_loop import run_python_loop
 from robot_sim_node.dynamics import build_model
 from robot_sim_node.encoder import quantize
 from robot_sim_node.friction import Friction
@@ -297,7 +298,7 @@ def run_header(exp, n_samples: int, substeps: int, seed: int, influences: Influe
         "joint_names": list(robot["joint_names"]),
         "law": exp.controller["law"],
         "target_deg": np.asarray(exp.controller["target_deg"], dtype=float),
-        "gains": {k: list(v) for k, v in gains_of(exp.controller).items()},
+        "gains": describe(exp.controller)["gains"],
         "period_s": period_s,
         "duration_s": n_samples * period_s,
         "substeps": substeps,
@@ -349,6 +350,27 @@ def _closed_loop(plant: Plant, estimator: BackwardDifference, segments: list, dr
     noise = (draws.noise_rng.standard_normal((N, n)) * draws.noise_sd_nm) if draws.noisy else np.zeros((0, n))
     q_final, qd_final = np.empty(n), np.empty(n)
     t0 = time.perf_counter()
+    user = [r for _, r in segments if r.kernel_args is None]
+    if user and len(segments) > 1:
+        raise ConfigError("--switch", "-", "the batch engine runs a user law without switches: use --mode lockstep")
+    if user:  # a user law in Python: the same kernels, the law between them
+        reg = user[0]
+        plant_args = (plant.model.kind, plant.model.kernel_constants(), plant.friction_rows, plant.torque_limit_nm)
+        plant_args += (T, plant.substeps)
+        cpr = estimator.cpr.astype(np.float64)
+        run_python_loop(
+            plant_args, plant.q, cpr, estimator.rad_per_count, reg, noise, N, {**arr, **sensed}, q_final, qd_final
+        )
+    else:
+        _compiled_loop(plant, estimator, segments, noise, N, arr, sensed, q_final, qd_final)
+    wall = time.perf_counter() - t0
+    final = {"q_final": q_final, "qd_final": qd_final, "final_sample": Sample(**{k: v[N] for k, v in sensed.items()})}
+    return {**arr, **{k: v[:N] for k, v in sensed.items()}}, final, wall
+
+
+def _compiled_loop(plant, estimator, segments, noise, N, arr, sensed, q_final, qd_final):
+    """The compiled closed loop of a built-in law (:func:`rig.engines.closed_loop.run_loop`)."""
+    T = plant.dt_s
     run_loop(
         plant.model.kind,
         plant.model.kernel_constants(),
@@ -373,9 +395,6 @@ def _closed_loop(plant: Plant, estimator: BackwardDifference, segments: list, dr
         q_final,
         qd_final,
     )
-    wall = time.perf_counter() - t0
-    final = {"q_final": q_final, "qd_final": qd_final, "final_sample": Sample(**{k: v[N] for k, v in sensed.items()})}
-    return {**arr, **{k: v[:N] for k, v in sensed.items()}}, final, wall
 
 
 def _plant(exp, overrides: dict, draws, substeps: int) -> Plant:

@@ -19,6 +19,7 @@ import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
+from controller_node import user_law
 from rig.analysis import analyze
 from rig.bags import default_output
 from rig.base import contract
@@ -74,6 +75,8 @@ class RunSettings:
     rt_priority : int or None
         Realtime: the nodes' SCHED_FIFO priority (0: no real-time request; None: the nodes'
         default, rig.base.realtime.NODE_RT_PRIORITY); lockstep and batch request nothing.
+    laws : tuple of str
+        User laws to load at start-up besides ``law`` (``--load-law``; docs/your_controller.md).
     """
 
     config: str = DEFAULT_CONFIG
@@ -92,6 +95,7 @@ class RunSettings:
     live_port: int | None = None
     strict: bool = False
     rt_priority: int | None = None
+    laws: tuple = ()
 
     def __post_init__(self):
         if not (self.duration_s > 0 and math.isfinite(self.duration_s)):
@@ -136,11 +140,12 @@ def resolve_run(settings: RunSettings) -> ResolvedRun:
     if settings.domain_id is not None:
         check_domain_id(settings.domain_id)
     cfg_path = resolve(settings.config)
-    exp = prepare(cfg_path, settings.law or None, list(settings.target_deg) if settings.target_deg else None)
+    target = list(settings.target_deg) if settings.target_deg else None
+    exp = prepare(cfg_path, settings.law or None, target, laws=settings.laws)
     overrides, cal_file = calibration.resolve_calibration(exp.robot, settings.calibration)
     bag_dir = None
     if settings.record:
-        bag_dir = Path(settings.bag) if settings.bag else default_output(exp.controller["law"])
+        bag_dir = Path(settings.bag) if settings.bag else default_output(user_law.label(exp.controller["law"]))
         if bag_dir.exists() and any(bag_dir.iterdir()):
             raise ConfigError("--bag", "-", f"{bag_dir} exists and is not empty")
     entries = switches.schedule(exp, settings.switches, settings.duration_s, settings.mode)

@@ -62,6 +62,10 @@ ROW_KEYS = (
 )
 
 
+#: The paper figures of a row with none (a user law's).
+NO_FIGURES = dict.fromkeys(("paper_l2_0_5_deg", "paper_l2_4_5_deg", "paper_steady_error_deg", "paper_spread_pct"))
+
+
 # -- pieces ------------------------------------------------------------------------------
 
 
@@ -210,10 +214,15 @@ def reproduce(
     progress=None,
     keep=False,
     readings=("printed",),
+    user_laws=(),
 ):
     """Run the experiments under each of ``readings`` (:data:`READINGS`); returns (rows,
     {(config, law): [Result, ...]} (all runs if keep, else the first), notes). Rows of one
-    experiment and law follow each other, one per reading."""
+    experiment and law follow each other, one per reading.
+
+    ``user_laws``: user laws (``module:Class``, ``file.py:Class``, an entry point) run beside the
+    paper's laws on each experiment, with their own parameters' defaults; no paper figure to match.
+    """
     papers = load_papers()
     run = runner(via_graph)
     rows, kept, notes = [], {}, []
@@ -222,11 +231,11 @@ def reproduce(
             robot_name = load_experiment(config).robot["name"]
             overrides, cal_path = calibration_for(robot_name, calibration)
             notes.append(f"{config}: plant = {_plant_note(robot_name, calibration, cal_path)}")
-            for law in laws:
+            for law in (*laws, *user_laws):
                 kw = dict(law=law, duration_s=duration_s, influences=influences or None, plant_overrides=overrides)
                 results_of = partial(_runs, run, runs, seed, kw, progress, paper)
                 for reading, name, changed, results in reading_rows(paper, config, law, readings, results_of):
-                    figures = paper_figures(papers, paper, results[0].target_deg, law)
+                    figures = paper_figures(papers, paper, results[0].target_deg, law) if law in laws else NO_FIGURES
                     row = {"reading": reading, **make_row(paper, name, law, results, figures), "corrected": changed}
                     rows.append(row)
                     if progress:
