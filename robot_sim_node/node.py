@@ -212,6 +212,9 @@ class RobotSimNode(Node):
         topic = self.sub_command.topic_name
         owner = topic.rsplit("/", 1)[0]
         for name, gid in self._command_writers():
+            if "_NODE_NAME_UNKNOWN_" in name:  # discovery has the writer, not yet its node's name
+                self._writers_counted = -1  # look again at the next check
+                continue
             if gid in self._writers_seen:
                 continue
             self._writers_seen[gid] = name

@@ -52,6 +52,10 @@ def _rig_topics() -> dict:
     }
 
 
+#: The node name rmw reports for a writer whose participant's node names are not discovered yet.
+UNKNOWN_NODE = "_NODE_NAME_UNKNOWN_"
+
+
 class GraphMonitor:
     """A context manager: ``rclpy.init``, one node and its executor; shut down on exit.
 
@@ -205,6 +209,8 @@ class GraphMonitor:
             self._writers_checked_s = now
             owner = topic.rsplit("/", 1)[0]
             for info in self.node.get_publishers_info_by_topic(topic):
+                if UNKNOWN_NODE in info.node_name:
+                    continue  # discovery has the writer but not yet its node's name: look again later
                 name = f"{info.node_namespace.rstrip('/')}/{info.node_name}"
                 if name not in self.command_writers:
                     self.command_writers[name] = now
