@@ -14,7 +14,10 @@ def cmd_live(args) -> int:
     domain_id = args.domain_id if args.domain_id is not None else os.environ.get("ROS_DOMAIN_ID")
     os.environ.update(ros_env(None if domain_id is None else int(domain_id)))
     robot = None if args.robot == "none" else args.robot
-    return serve(LiveSettings(port=args.port, host=args.host, robot=robot, use_sim_time=args.use_sim_time))
+    settings = LiveSettings(
+        port=args.port, host=args.host, robot=robot, use_sim_time=args.use_sim_time, max_rate_hz=args.max_rate
+    )
+    return serve(settings)
 
 
 def register(subparsers) -> None:
@@ -37,6 +40,13 @@ def register(subparsers) -> None:
     )
     p.add_argument(
         "--robot", default="buap_3dof", help="robot file for /tf and /robot_description (default buap_3dof; none: off)"
+    )
+    p.add_argument(
+        "--max-rate",
+        type=float,
+        default=LiveSettings.max_rate_hz,
+        metavar="HZ",
+        help=f"forward the 400 Hz topics at most this often (default {LiveSettings.max_rate_hz:g} Hz; 0: all)",
     )
     p.add_argument("--use-sim-time", action="store_true", help="log times from /clock (lockstep runs)")
     p.set_defaults(func=cmd_live)

@@ -58,6 +58,12 @@ class LiveSettings:
         Log times from ``/clock`` (lockstep runs).
     discovery_period_s : float
         Wall-time period [s] of graph discovery (new controllers' topics).
+    max_rate_hz : float
+        At most this many messages per second forwarded per topic (0: every message): the
+        400 Hz topics go out decimated, whole messages at their own log times (a plot needs
+        ≈ 50 Hz; the WebSocket sends are most of the server's work).
+    nice : int
+        The server process's nice value increment (it yields the cores to the loop).
     """
 
     port: int = DEFAULT_PORT
@@ -65,6 +71,8 @@ class LiveSettings:
     robot: str | None = "buap_3dof"
     use_sim_time: bool = False
     discovery_period_s: float = 0.5
+    max_rate_hz: float = 50.0
+    nice: int = 10
 
     def to_json(self) -> str:
         return json.dumps(asdict(self))

@@ -5,6 +5,7 @@ What it serves and why: :mod:`rig.engines.live` (settings, process, the ``rig li
 
 from __future__ import annotations
 
+import os
 import sys
 
 import foxglove
@@ -15,7 +16,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from rig.bags.recorder import adapted_qos
-from rig.bags.recording import is_controller_topic, is_latched_topic
+from rig.bags.recording import is_controller_topic, is_latched_topic, is_sample_topic
 from rig.bags.tf import ArmFrames
 from rig.bags.typesys import message_definition
 from rig.base import contract
@@ -35,6 +36,8 @@ class LiveServer(Node):
         super().__init__(NODE_NAME, parameter_overrides=overrides)
         self.fox_context = foxglove.Context()
         self.channels, self.subs = {}, {}
+        self.min_gap_ns = int(1e9 / settings.max_rate_hz) if settings.max_rate_hz > 0 else 0
+        self.last_ns: dict = {}
         robot = load_robot(settings.robot) if settings.robot else None
         self.frames = ArmFrames(robot) if robot is not None else None
         if self.frames is not None and self.frames.enabled:
@@ -93,6 +96,10 @@ class LiveServer(Node):
 
     def _forward(self, name, data):
         t_ns = self.get_clock().now().nanoseconds
+        if self.min_gap_ns and (is_sample_topic(name) or name in (contract.TRUE_JOINT_STATES, contract.CLOCK)):
+            if t_ns - self.last_ns.get(name, -self.min_gap_ns) < self.min_gap_ns:
+                return  # a 400 Hz topic, decimated to at most max_rate_hz (the rest: every message)
+            self.last_ns[name] = t_ns
         self.channels[name].log(data, log_time=t_ns)
         if self.frames is not None and name == contract.TRUE_JOINT_STATES:
             tf = self.frames.tf_of(name, data)
@@ -124,6 +131,7 @@ def serve(settings: LiveSettings, ros_args=None) -> int:
     """Run the live server in this process until SIGINT/SIGTERM; returns the exit code."""
 
     def nodes():
+        os.nice(settings.nice)
         node = LiveServer(settings)
         print(f"rig live: ws://{settings.host}:{node.server.port} (foxglove.websocket.v1)", file=sys.stderr, flush=True)
         return [node]

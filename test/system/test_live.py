@@ -101,7 +101,7 @@ def test_websocket_client_gets_the_ros_topics_bytes_with_their_schemas(graph):
     port = free_port()
     graph.log_dir.mkdir(parents=True, exist_ok=True)
     with open(graph.log_dir / "live.log", "wb") as log:
-        server = start_live_process(LiveSettings(port=port), env=graph.env, stdout=log, stderr=log)
+        server = start_live_process(LiveSettings(port=port, max_rate_hz=0), env=graph.env, stdout=log, stderr=log)
     client = None
     try:
         node = graph.rclpy_node()
