@@ -22,28 +22,51 @@ from rig.runtime import param_relay
 from rig.runtime.param import ParamClient
 
 
+def _common(parser, suffix: str = "") -> None:
+    """``--domain-id`` and ``--timeout`` on ``parser``; ``suffix``: their destinations there."""
+    parser.add_argument(
+        "--domain-id",
+        type=int,
+        dest="domain_id" + suffix,
+        default=argparse.SUPPRESS,
+        help="ROS_DOMAIN_ID of the graph (default: $ROS_DOMAIN_ID)",
+    )
+    parser.add_argument(
+        "--timeout",
+        type=float,
+        dest="timeout" + suffix,
+        default=argparse.SUPPRESS,
+        help="seconds to wait for the node (default 5)",
+    )
+
+
 def register(sub) -> None:
     # The options are accepted before and after the action (`rig param --domain-id 3 get …`
-    # and `rig param get … --domain-id 3`).
-    common = argparse.ArgumentParser(add_help=False)
-    common.add_argument(
-        "--domain-id", type=int, default=argparse.SUPPRESS, help="ROS_DOMAIN_ID of the graph (default: $ROS_DOMAIN_ID)"
-    )
-    common.add_argument(
-        "--timeout", type=float, default=argparse.SUPPRESS, help="seconds to wait for the node (default 5)"
-    )
-    p = sub.add_parser("param", help="get or set a parameter of a running node", parents=[common])
+    # and `rig param get … --domain-id 3`); after it they go to their own destinations, as an
+    # action's parser would otherwise reset what was given before it (argparse).
+    p = sub.add_parser("param", help="get or set a parameter of a running node")
+    _common(p)
     p.set_defaults(domain_id=None, timeout=5.0)
     ps = p.add_subparsers(dest="action", metavar="ACTION")
     ps.required = True
-    g = ps.add_parser("get", help="print a parameter's value", parents=[common])
+    g = ps.add_parser("get", help="print a parameter's value")
     g.add_argument("node")
     g.add_argument("name")
-    s = ps.add_parser("set", help="set a parameter (the node may refuse, with its reason)", parents=[common])
+    s = ps.add_parser("set", help="set a parameter (the node may refuse, with its reason)")
     s.add_argument("node")
     s.add_argument("name")
     s.add_argument("value")
+    for action in (g, s):
+        _common(action, "_after")
     p.set_defaults(func=cmd_param)
+
+
+def options_of(args):
+    """``args`` with ``domain_id`` and ``timeout`` as given before or after the action (after wins)."""
+    for name in ("domain_id", "timeout"):
+        if hasattr(args, name + "_after"):
+            setattr(args, name, getattr(args, name + "_after"))
+    return args
 
 
 def _value(text: str):
@@ -87,6 +110,7 @@ def _via_relay(args):
 
 
 def cmd_param(args) -> int:
+    args = options_of(args)
     code = _via_relay(args)
     if code is not None:
         return code
