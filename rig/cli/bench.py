@@ -17,7 +17,11 @@ def register(sub) -> None:
         help="measure loop timing, lockstep and batch speed, against a solve_ivp peer",
         description=bench.__doc__.split("\n\n")[0],
     )
-    p.add_argument("--quick", action="store_true", help="short version (15 s realtime, fewer runs; < 90 s)")
+    p.add_argument(
+        "--quick",
+        action="store_true",
+        help="short version: 15 s per realtime section (with and without real-time scheduling, each trigger), fewer runs",
+    )
     p.add_argument("--json", action="store_true", help="print the results as one JSON object")
     p.add_argument("--config", default=DEFAULT_CONFIG, help=f"experiment file (default {DEFAULT_CONFIG})")
     p.add_argument("--only", nargs="+", choices=bench.SECTIONS, help="run only these sections")
