@@ -20,7 +20,7 @@ def register(sub) -> None:
     p.add_argument(
         "--quick",
         action="store_true",
-        help="short version: 15 s per realtime section (with and without real-time scheduling, each trigger), fewer runs",
+        help="short version: 15 s per realtime section (with and without real-time scheduling, each trigger)",
     )
     p.add_argument("--json", action="store_true", help="print the results as one JSON object")
     p.add_argument("--config", default=DEFAULT_CONFIG, help=f"experiment file (default {DEFAULT_CONFIG})")
