@@ -26,6 +26,7 @@ from pathlib import Path
 from rig.bags.metadata import first_file_name
 from rig.bags.recording import RecorderSettings
 from rig.base import contract
+from rig.base.processes import interrupt
 
 __all__ = ["ESSENTIAL_TOPICS", "recorder_command", "recorder_status", "start_recorder_process",
            "stop_recorder_process", "wait_recorder_ready"]
@@ -136,13 +137,7 @@ def stop_recorder_process(proc: subprocess.Popen, timeout_s: float = 15.0) -> in
     Returns its exit code (0 when the bag was finished; after a SIGKILL the bag needs
     ``rig recover``).
     """
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGINT)
-        try:
-            proc.wait(timeout=timeout_s)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
+    interrupt(proc, timeout_s)
     status_file = getattr(proc, "status_file", None)
     if status_file is not None:
         for f in (Path(status_file), Path(str(status_file) + ".tmp")):

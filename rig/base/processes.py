@@ -174,6 +174,18 @@ def stop(children, sigint_wait_s: float = 5.0, sigterm_wait_s: float = 3.0) -> N
                 pass
 
 
+def interrupt(proc: subprocess.Popen, timeout_s: float) -> int:
+    """SIGINT one process and wait for it; SIGKILL after ``timeout_s`` [s]. Returns its exit code."""
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(timeout=timeout_s)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+    return proc.returncode
+
+
 def rss_kb(pid: int):
     """Resident set size of a process [kB] from /proc, or None when it is gone."""
     try:

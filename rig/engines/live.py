@@ -21,7 +21,6 @@ for it. As its own process: ``python -m rig.engines.live_server SETTINGS_JSON``
 from __future__ import annotations
 
 import json
-import signal
 import socket
 import subprocess
 import sys
@@ -30,6 +29,7 @@ from dataclasses import asdict, dataclass
 
 from rig.bags.recording import default_topics
 from rig.base import contract
+from rig.base.processes import interrupt
 
 __all__ = ["DEFAULT_PORT", "LiveSettings", "start_live_process", "stop_live_process"]
 
@@ -114,11 +114,4 @@ def start_live_process(settings: LiveSettings, env=None, ready_timeout_s: float 
 
 def stop_live_process(proc, timeout_s: float = 10.0) -> int:
     """SIGINT the live server, wait; SIGKILL after ``timeout_s``. Returns its exit code."""
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGINT)
-        try:
-            proc.wait(timeout=timeout_s)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
-    return proc.returncode
+    return interrupt(proc, timeout_s)
