@@ -103,6 +103,7 @@ def test_a_misbehaving_law_never_moves_the_arm_and_the_node_recovers(graph, tmp_
     graph.start_node(contract.CONTROLLER_NODE, "--params-file", _controller_file(tmp_path, law=FLAKY, laws=EXAMPLE))
     ctl = graph.param_client(contract.CONTROLLER_NODE)
     graph.wait(lambda: len(probe.commands) > 200, 30.0, what="the flaky law commanding")
+    graph.wait(lambda: len(probe.truth) > 200, 30.0, what="the truth at the probe")  # its own discovery
     for fault, words in sorted(FAULTS.items()):
         ok, reason = ctl.set("flaky.fault", fault)
         assert ok, reason
