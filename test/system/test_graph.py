@@ -41,14 +41,16 @@ def test_rig_run_regulates_he1_to_within_one_degree(domain_id, tmp_path):
     assert all(peak <= limit for peak, limit in zip(summary["peak_torque_nm"], ROBOT["torque_limit_nm"]))
 
 
-def _raw_torques(graph):
-    return graph.collect(Float64MultiArray, RAW, lambda m: np.array(m.data))
+def _raw_torques(graph, depth: int = contract.QOS_DEPTH):
+    return graph.collect(Float64MultiArray, RAW, lambda m: np.array(m.data), depth=depth)
 
 
 def test_law_swap_shows_on_the_torque_topic_within_two_samples(graph):
     graph.start_rig(plant_enabled=False)
     graph.rclpy_node()
-    raw = _raw_torques(graph)
+    # depth 2: what the probe takes after the set is what the controller sent then, not a
+    # backlog queued while the probe was not spinning (the rig's depth is 100 samples)
+    raw = _raw_torques(graph, depth=2)
     graph.wait(lambda: len(raw) > 5 and np.allclose(raw[-1], HE1_RAW), what="HE1 torques")
     ok, reason = graph.param_client(contract.CONTROLLER_NODE).set("law", "pd")
     assert ok, reason
