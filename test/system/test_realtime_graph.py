@@ -113,7 +113,9 @@ def test_trigger_timer_regulates_to_the_target_and_never_uses_a_state_twice(grap
     last_ns = round(duration_s / T) * round(T * 1e9)
     stamped = lambda m: (contract.stamp_to_ns(m.header.stamp), tuple(m.position))  # noqa: E731
     truth = graph.collect(JointState, contract.TRUE_JOINT_STATES, stamped, 5000)
-    graph.wait(lambda: len(raw) > 20, what="commands before the drives are enabled")
+    # both readers matched before the drives are enabled: a command whose state the probe
+    # never saw would count as a state used twice
+    graph.wait(lambda: len(raw) > 20 and len(states) > 20, what="states and commands before the drives are enabled")
     braked = len(raw)  # before this the probe may have matched /joint_states later than the torques
     ok, reason = graph.param_client(contract.PLANT_NODE).set("enabled", True)
     assert ok, reason
